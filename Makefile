@@ -1,0 +1,33 @@
+# Two entry points for a fresh machine: `make run` (baseline evaluation) and `make test` (the test suite).
+# Both create .venv, install the project with what it needs, then run.
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+RESULTS ?= results/baseline-$(shell date +%Y%m%d-%H%M%S)
+
+.PHONY: run test lint bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	# torch first, pinned to the CPU build on this machine's disk, so stable-baselines3 never pulls a CUDA build
+	$(BIN)/pip install --quiet torch==2.13.0
+	$(BIN)/pip install --quiet -e '.[rl,plots,dev]'
+	touch $(STAMP)
+
+run: $(STAMP)
+	$(BIN)/vt-gym evaluate --out $(RESULTS)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+lint: $(STAMP)
+	$(BIN)/ruff check vt_gym tests
+
+bench: $(STAMP)
+	$(BIN)/vt-gym bench env
+	$(BIN)/vt-gym bench tactile
+
+clean:
+	rm -rf $(VENV)

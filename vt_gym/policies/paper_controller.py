@@ -1,0 +1,503 @@
+"""The paper's manipulation algorithm (Welle, Lippi et al., Fig. 3) as an SB3-style policy.
+
+States (:class:`ControllerState`), one tactile frame per control step:
+
+0. CALIBRATE_NOISE - hold still, gripper open: N frames give a calibration reference,
+   the next K frames give ``tau_n`` per sensor (:func:`vt_gym.detection.noise_threshold`).
+   The paper calibrates "before each experiment"; we do it at the start of every episode.
+1. REFERENCE - N frames give the no-contact reference ``R`` per sensor;
+   ``tau_d = k_s * tau_d_ini`` with ``k_s = 1``.
+2. CLOSE - close at ``closing_speed_m_s`` with touch detection. A sensor that has detected
+   touch stays touched; keep closing until BOTH have. The width at touch is the observed
+   ``gripper_width`` at that frame.
+3. REFERENCE_HOLD - hold still; N frames give the holding reference; the detectors restart
+   (previous binary image cleared) with the current ``tau_d``.
+4. MANIPULATE - move along the task's direction at its speed, slip detection on both sensors.
+5. REVERSE - after a slip by EITHER sensor, move back to where this manipulation segment
+   started (skipped when the task has ``reverse_on_slip = False``, e.g. transport).
+6. TIGHTEN - lower the width target by ``tighten_step_m``, over as many steps as the
+   per-step limit ``max_width_step_m`` needs.
+7. GAIN - ``k_s *= threshold_gain``; ``tau_d = k_s * tau_d_ini``; back to 3.
+
+States 0-4 consume the frame they read and act on it; a change they decide takes effect
+from the next frame. States 5-7 need no frame: when they are done (or skipped) they hand
+over within the same control step. Each :attr:`PaperController.state_log` entry is the
+index of the first frame the new state handles, so several entries can share an index.
+
+Implemented literally, including a consequence the paper does not discuss: its Table I
+reports 11 slips on the rough connector, but ``tau_d = 0.01 * 2**n`` exceeds 1 after 7
+doublings and a change ratio (at most 1) can never reach it again, so with
+``tau_d_ini = 0.01`` this controller detects at most 7 slips per episode.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import numbers
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from enum import IntEnum
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vt_gym.detection import ChangeDetector, noise_threshold, reference_image
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+__all__ = ["ControllerState", "PaperController", "load_defaults"]
+
+SENSOR_KEYS: tuple[str, ...] = ("tactile_left", "tactile_right")
+_WIDTH_KEY, _EE_KEY = "gripper_width", "ee_position"
+
+
+class ControllerState(IntEnum):
+    """States of the paper's Fig. 3 (0 is our per-episode noise calibration)."""
+
+    CALIBRATE_NOISE = 0
+    REFERENCE = 1
+    CLOSE = 2
+    REFERENCE_HOLD = 3
+    MANIPULATE = 4
+    REVERSE = 5
+    TIGHTEN = 6
+    GAIN = 7
+
+
+def load_defaults(path: str | Path | None = None) -> dict[str, Any]:
+    """Read controller defaults; baselines/paper_controller.toml unless ``path`` is given.
+
+    Keeping them in one TOML file (not in code) makes the paper's numbers one source of truth.
+    """
+    if path is None:
+        from vt_gym.assets import asset_path
+
+        path = asset_path("baselines", "paper_controller.toml")
+    path = Path(path)
+    with path.open("rb") as fh:
+        data = tomllib.load(fh)
+    allowed = PaperController.parameter_names()
+    unknown = sorted(set(data) - set(allowed))
+    if unknown:
+        raise ValueError(f"{path}: unknown key(s) {unknown}; allowed: {allowed}")
+    return data
+
+
+def _number(
+    name: str,
+    value: Any,
+    *,
+    low: float,
+    high: float = math.inf,
+    low_open: bool = False,
+) -> float:
+    """Validate a finite real in [low, high] (or (low, high]) naming parameter and range."""
+    ok_type = isinstance(value, numbers.Real) and not isinstance(value, bool)
+    v = float(value) if ok_type else math.nan
+    above = v > low if low_open else v >= low
+    if not (ok_type and math.isfinite(v) and above and v <= high):
+        bracket = "(" if low_open else "["
+        close = ")" if high == math.inf else "]"
+        raise ValueError(
+            f"{name} must be a finite number in {bracket}{low}, {high}{close}, "
+            f"got {value!r}"
+        )
+    return v
+
+
+def _count(name: str, value: Any, *, low: int) -> int:
+    """Validate an integer frame/step count (floats are refused, even 10.0)."""
+    integral = isinstance(value, numbers.Integral) and not isinstance(value, bool)
+    if not integral or value < low:
+        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+def _scale_to_limit(action: np.ndarray) -> np.ndarray:
+    """Scale a command down to the [-1, 1] box keeping its direction."""
+    peak = float(np.max(np.abs(action)))
+    return action / peak if peak > 1.0 else action
+
+
+class PaperController:
+    """Rule-based touch/slip-reactive controller following SB3's ``predict`` protocol.
+
+    Action ``Box(-1, 1, (4,))``: end-effector displacement (x, y, z) in units of
+    ``max_ee_step_m`` and gripper width-target change in units of ``max_width_step_m``.
+    Reads the observation keys ``tactile_left``, ``tactile_right`` (uint8 HxWx3),
+    ``gripper_width`` (m) and ``ee_position`` (m, world). Call :meth:`reset`, or pass
+    ``episode_start=True`` to :meth:`predict`, at the start of every episode.
+    """
+
+    def __init__(
+        self,
+        *,
+        control_dt: float,
+        max_ee_step_m: float,
+        max_width_step_m: float,
+        motion_direction: Sequence[float],
+        motion_speed_m_s: float,
+        reverse_on_slip: bool = True,
+        tau_d_ini: float = 0.01,
+        noise_frames: int = 100,
+        reference_frames: int = 10,
+        closing_speed_m_s: float = 0.0015,
+        tighten_step_m: float = 0.001,
+        threshold_gain: float = 2.0,
+        reverse_tolerance_m: float = 0.0002,
+        settle_frames: int = 0,
+        sensor_keys: Sequence[str] = SENSOR_KEYS,
+    ) -> None:
+        pos = {"low": 0.0, "low_open": True}
+        self.control_dt = _number("control_dt", control_dt, **pos)
+        self.max_ee_step_m = _number("max_ee_step_m", max_ee_step_m, **pos)
+        self.max_width_step_m = _number("max_width_step_m", max_width_step_m, **pos)
+        self.motion_speed_m_s = _number("motion_speed_m_s", motion_speed_m_s, **pos)
+        self.tau_d_ini = _number(
+            "tau_d_ini", tau_d_ini, low=0.0, high=1.0, low_open=True
+        )
+        self.noise_frames = _count("noise_frames", noise_frames, low=1)
+        self.reference_frames = _count("reference_frames", reference_frames, low=1)
+        self.closing_speed_m_s = _number("closing_speed_m_s", closing_speed_m_s, **pos)
+        self.tighten_step_m = _number("tighten_step_m", tighten_step_m, low=0.0)
+        self.threshold_gain = _number("threshold_gain", threshold_gain, **pos)
+        self.reverse_tolerance_m = _number(
+            "reverse_tolerance_m", reverse_tolerance_m, **pos
+        )
+        self.settle_frames = _count("settle_frames", settle_frames, low=0)
+        if not isinstance(reverse_on_slip, (bool, np.bool_)):
+            raise TypeError(f"reverse_on_slip must be a bool, got {reverse_on_slip!r}")
+        self.reverse_on_slip = bool(reverse_on_slip)
+        self.sensor_keys = tuple(sensor_keys)
+        if not self.sensor_keys or not all(
+            isinstance(k, str) for k in self.sensor_keys
+        ):
+            raise ValueError(
+                f"sensor_keys must be non-empty strings, got {sensor_keys!r}"
+            )
+        direction = np.asarray(motion_direction, dtype=np.float64)
+        norm = float(np.linalg.norm(direction)) if direction.shape == (3,) else math.nan
+        if not math.isfinite(norm) or norm == 0.0:
+            raise ValueError(
+                "motion_direction must be 3 finite numbers, not all zero, "
+                f"got {motion_direction!r}"
+            )
+        # Normalised: the speed alone is given by motion_speed_m_s.
+        self.motion_direction = direction / norm
+
+        # Per-step commands, computed once. A request beyond the per-step limit is scaled
+        # to the limit (direction kept), with one warning here rather than one per step.
+        step_m = self.motion_speed_m_s * self.control_dt
+        self._motion_action = self._limited(
+            self.motion_direction * step_m / self.max_ee_step_m,
+            "motion_speed_m_s * control_dt exceeds max_ee_step_m",
+        )
+        self._close_action = -float(
+            self._limited(
+                np.array(
+                    [self.closing_speed_m_s * self.control_dt / self.max_width_step_m]
+                ),
+                "closing_speed_m_s * control_dt exceeds max_width_step_m",
+            )[0]
+        )
+        self._tighten_steps = math.ceil(
+            self.tighten_step_m / self.max_width_step_m - 1e-9
+        )
+        self._tighten_action = (
+            -self.tighten_step_m / self._tighten_steps / self.max_width_step_m
+            if self._tighten_steps
+            else 0.0
+        )
+        self._handlers: dict[
+            ControllerState, Callable[[Mapping[str, Any]], np.ndarray | None]
+        ] = {
+            ControllerState.CALIBRATE_NOISE: self._calibrate_noise,
+            ControllerState.REFERENCE: self._reference,
+            ControllerState.CLOSE: self._close,
+            ControllerState.REFERENCE_HOLD: self._reference_hold,
+            ControllerState.MANIPULATE: self._manipulate,
+            ControllerState.REVERSE: self._reverse,
+            ControllerState.TIGHTEN: self._tighten,
+            ControllerState.GAIN: self._gain,
+        }
+        self.reset()
+
+    # -- construction helpers -------------------------------------------------------------
+    @classmethod
+    def parameter_names(cls) -> list[str]:
+        """Constructor keywords: the keys allowed in the TOML and as from_env overrides."""
+        return [p for p in inspect.signature(cls.__init__).parameters if p != "self"]
+
+    @classmethod
+    def from_env(cls, env: Any, **overrides: Any) -> PaperController:
+        """Build for ``env``: step limits from ``env.unwrapped``, motion from its ``task``,
+        the paper's parameters from baselines/paper_controller.toml, then ``overrides``."""
+        allowed = cls.parameter_names()
+        unknown = sorted(set(overrides) - set(allowed))
+        if unknown:
+            raise TypeError(
+                f"unknown PaperController parameter(s) {unknown}; allowed: {allowed}"
+            )
+        base = env.unwrapped
+        try:
+            task = base.task
+            from_env = {
+                "control_dt": float(base.control_dt),
+                "max_ee_step_m": float(base.max_ee_step_m),
+                "max_width_step_m": float(base.max_width_step_m),
+                "motion_direction": tuple(float(x) for x in task.motion_direction),
+                "motion_speed_m_s": float(task.motion_speed_m_s),
+                "reverse_on_slip": bool(task.reverse_on_slip),
+            }
+        except AttributeError as exc:
+            raise AttributeError(
+                "PaperController.from_env needs env.unwrapped.control_dt, max_ee_step_m, "
+                "max_width_step_m and env.unwrapped.task.motion_direction, "
+                f"motion_speed_m_s, reverse_on_slip: {exc}"
+            ) from exc
+        params = {**load_defaults(), **from_env, **overrides}
+        return cls(**params)
+
+    @staticmethod
+    def _limited(action: np.ndarray, what: str) -> np.ndarray:
+        if float(np.max(np.abs(action))) > 1.0:
+            warnings.warn(f"{what}: limited to the per-step maximum", stacklevel=3)
+        return _scale_to_limit(action)
+
+    # -- public state ---------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the last episode, tau_n included (it is recalibrated every episode)."""
+        n = len(self.sensor_keys)
+        self._state = ControllerState.CALIBRATE_NOISE
+        self.step_index = 0
+        self.state_log: list[tuple[int, float, ControllerState]] = [
+            (0, 0.0, self._state)
+        ]
+        self.slip_count = 0
+        self.touch_width_m: float | None = None
+        self.touch_time_s: float | None = None
+        self.k_s = 1.0
+        self._tau_n: tuple[float, ...] | None = None
+        self._calib_ref: list[np.ndarray] | None = None
+        self._noise_sums = [0.0] * n
+        self._noise_count = 0
+        self._buffers: list[list[np.ndarray]] = [[] for _ in range(n)]
+        self._detectors: list[ChangeDetector] = []
+        self._touched = [False] * n
+        self._segment_start: np.ndarray | None = None
+        self._settle_left = 0
+        self._tighten_left = 0
+
+    @property
+    def state(self) -> ControllerState:
+        """The state that will handle the next frame."""
+        return self._state
+
+    @property
+    def tau_n(self) -> tuple[float, ...] | None:
+        """Noise threshold per sensor (None until state 0 has finished)."""
+        return self._tau_n
+
+    @property
+    def tau_d(self) -> float:
+        """Current detection threshold ``k_s * tau_d_ini``."""
+        return self.k_s * self.tau_d_ini
+
+    @property
+    def ratios(self) -> tuple[float, ...]:
+        """Fraction of changed pixels per sensor at its last detector update (0.0 before)."""
+        if not self._detectors:
+            return (0.0,) * len(self.sensor_keys)
+        return tuple(d.ratio for d in self._detectors)
+
+    @property
+    def segment_start(self) -> np.ndarray | None:
+        """End-effector position where the current manipulation segment (state 4) began."""
+        return None if self._segment_start is None else self._segment_start.copy()
+
+    # -- SB3 protocol ---------------------------------------------------------------------
+    def predict(
+        self,
+        observation: Mapping[str, Any],
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """One control step for an unbatched obs or a batch of one (as from a VecEnv).
+
+        Returns ``(action, state)``: action (4,) or (1, 4) float32; ``state`` is passed
+        through (the controller keeps its own memory and is deterministic).
+        """
+        del deterministic
+        if episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]):
+            self.reset()
+        obs, batched = self._unbatch(observation)
+        action = self.act(obs)
+        return (action[None, :] if batched else action), state
+
+    def act(self, obs: Mapping[str, Any]) -> np.ndarray:
+        """Consume one unbatched observation; return the (4,) float32 action."""
+        for _ in range(len(self._handlers) + 1):  # frame-free states chain in one step
+            action = self._handlers[self._state](obs)
+            if action is not None:
+                break
+        else:  # pragma: no cover - would be a bug in the state table
+            raise RuntimeError("state machine did not produce an action")
+        self.step_index += 1
+        return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+    def _unbatch(self, observation: Mapping[str, Any]) -> tuple[dict[str, Any], bool]:
+        needed = (*self.sensor_keys, _WIDTH_KEY, _EE_KEY)
+        missing = [k for k in needed if k not in observation]
+        if missing:
+            raise KeyError(
+                f"observation lacks {missing}; PaperController needs {list(needed)}"
+            )
+        first = np.asarray(observation[self.sensor_keys[0]])
+        batched = first.ndim == 4
+        if batched and first.shape[0] != 1:
+            raise ValueError(
+                f"PaperController drives one env; got a batch of {first.shape[0]}"
+            )
+        obs = {
+            k: np.asarray(observation[k])[0] if batched else np.asarray(observation[k])
+            for k in needed
+        }
+        return obs, batched
+
+    # -- helpers --------------------------------------------------------------------------
+    def _goto(self, new: ControllerState, *, this_frame: bool) -> None:
+        """Enter ``new``; ``this_frame`` if it handles the current frame (else the next)."""
+        first = self.step_index if this_frame else self.step_index + 1
+        self._state = new
+        self.state_log.append((first, first * self.control_dt, new))
+        if new in (ControllerState.REFERENCE, ControllerState.REFERENCE_HOLD):
+            self._buffers = [[] for _ in self.sensor_keys]
+        if new is ControllerState.REFERENCE_HOLD:
+            self._settle_left = self.settle_frames
+        elif new is ControllerState.TIGHTEN:
+            self._tighten_left = self._tighten_steps
+
+    def _frames(self, obs: Mapping[str, Any]) -> list[np.ndarray]:
+        return [obs[k] for k in self.sensor_keys]
+
+    def _ee(self, obs: Mapping[str, Any]) -> np.ndarray:
+        return np.asarray(obs[_EE_KEY], dtype=np.float64).reshape(3)
+
+    def _collect_reference(self, obs: Mapping[str, Any]) -> list[np.ndarray] | None:
+        """Buffer this frame per sensor; after N frames return the references (Eq. ref)."""
+        for buf, frame in zip(self._buffers, self._frames(obs)):
+            buf.append(np.array(frame, copy=True))
+        if len(self._buffers[0]) < self.reference_frames:
+            return None
+        refs = [reference_image(buf) for buf in self._buffers]
+        self._buffers = [[] for _ in self.sensor_keys]
+        return refs
+
+    @staticmethod
+    def _hold() -> np.ndarray:
+        return np.zeros(4)
+
+    @staticmethod
+    def _move(ee_action: np.ndarray) -> np.ndarray:
+        return np.concatenate([ee_action, [0.0]])
+
+    @staticmethod
+    def _grip(width_action: float) -> np.ndarray:
+        return np.array([0.0, 0.0, 0.0, width_action])
+
+    # -- one method per state -------------------------------------------------------------
+    def _calibrate_noise(self, obs: Mapping[str, Any]) -> np.ndarray:
+        if self._calib_ref is None:
+            self._calib_ref = self._collect_reference(obs)
+            return self._hold()
+        # Averaging per-frame maxima one frame at a time equals noise_threshold over all K
+        # frames, without keeping K images per sensor in memory.
+        for i, frame in enumerate(self._frames(obs)):
+            self._noise_sums[i] += noise_threshold([frame], self._calib_ref[i])
+        self._noise_count += 1
+        if self._noise_count == self.noise_frames:
+            self._tau_n = tuple(s / self.noise_frames for s in self._noise_sums)
+            if min(self._tau_n) == 0.0:
+                warnings.warn(
+                    "tau_n = 0 (noise-free tactile images): with the paper's '>=' every "
+                    "pixel counts as changed and touch fires at once",
+                    stacklevel=4,
+                )
+            self._goto(ControllerState.REFERENCE, this_frame=False)
+        return self._hold()
+
+    def _reference(self, obs: Mapping[str, Any]) -> np.ndarray:
+        refs = self._collect_reference(obs)
+        if refs is not None:
+            assert self._tau_n is not None
+            self.k_s = 1.0
+            self._detectors = [
+                ChangeDetector(r, tn, self.tau_d) for r, tn in zip(refs, self._tau_n)
+            ]
+            self._touched = [False] * len(self.sensor_keys)
+            self._goto(ControllerState.CLOSE, this_frame=False)
+        return self._hold()
+
+    def _close(self, obs: Mapping[str, Any]) -> np.ndarray:
+        for i, (det, frame) in enumerate(zip(self._detectors, self._frames(obs))):
+            if not self._touched[i]:
+                self._touched[i] = det.update(frame)
+        if all(self._touched):
+            self.touch_width_m = float(np.asarray(obs[_WIDTH_KEY]).reshape(-1)[0])
+            self.touch_time_s = self.step_index * self.control_dt
+            self._goto(ControllerState.REFERENCE_HOLD, this_frame=False)
+            return self._hold()
+        return self._grip(self._close_action)
+
+    def _reference_hold(self, obs: Mapping[str, Any]) -> np.ndarray:
+        if self._settle_left > 0:
+            self._settle_left -= 1
+            return self._hold()
+        refs = self._collect_reference(obs)
+        if refs is not None:
+            for det, ref in zip(self._detectors, refs):
+                det.reset(ref)
+                det.tau_d = self.tau_d
+            self._segment_start = self._ee(obs).copy()
+            self._goto(ControllerState.MANIPULATE, this_frame=False)
+        return self._hold()
+
+    def _manipulate(self, obs: Mapping[str, Any]) -> np.ndarray | None:
+        # Update every detector (no short-circuit): each keeps its own binary history.
+        slipped = [det.update(f) for det, f in zip(self._detectors, self._frames(obs))]
+        if any(slipped):
+            self.slip_count += 1
+            self._goto(ControllerState.REVERSE, this_frame=True)
+            return None
+        return self._move(self._motion_action)
+
+    def _reverse(self, obs: Mapping[str, Any]) -> np.ndarray | None:
+        if self.reverse_on_slip and self._segment_start is not None:
+            delta = self._segment_start - self._ee(obs)
+            dist = float(np.linalg.norm(delta))
+            if dist > self.reverse_tolerance_m:
+                step_m = min(dist, self.motion_speed_m_s * self.control_dt)
+                return self._move(
+                    _scale_to_limit(delta / dist * step_m / self.max_ee_step_m)
+                )
+        self._goto(ControllerState.TIGHTEN, this_frame=True)
+        return None
+
+    def _tighten(self, obs: Mapping[str, Any]) -> np.ndarray | None:
+        if self._tighten_left > 0:
+            self._tighten_left -= 1
+            return self._grip(self._tighten_action)
+        self._goto(ControllerState.GAIN, this_frame=True)
+        return None
+
+    def _gain(self, obs: Mapping[str, Any]) -> None:
+        self.k_s *= self.threshold_gain
+        for det in self._detectors:
+            det.tau_d = self.tau_d
+        self._goto(ControllerState.REFERENCE_HOLD, this_frame=True)

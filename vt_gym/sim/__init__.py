@@ -1,0 +1,1 @@
+"""Simulation: the PyBullet world, the DIGIT-fingered Panda and the manipulated objects."""

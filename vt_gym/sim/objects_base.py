@@ -1,0 +1,67 @@
+"""The contract every manipulated object (rigid or FEM soft body) fulfils.
+
+The env owns one object per task. It spawns it once per reset, calls ``on_physics_step`` after every physics
+substep (where events such as "unplugged", "detached" or "burst" are decided from what PyBullet reports), and
+reads ``status`` at the end of each control step. Objects never read the policy or the tactile images: data
+flows one way, scene -> env -> observation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from pybullet_utils.bullet_client import BulletClient
+
+
+@dataclass
+class GripState:
+    """What the gripper does to the object during one physics substep, measured by the robot.
+
+    normal_forces_n: contact normal force of each finger's gel on the object [left, right], newtons.
+    closing_axis: unit vector in the world frame from the left gel towards the right gel.
+    finger_positions: world positions of the two gel-frame origins, shape (2, 3), metres.
+    """
+
+    normal_forces_n: np.ndarray
+    closing_axis: np.ndarray
+    finger_positions: np.ndarray
+
+
+@dataclass
+class ObjectStatus:
+    """Events the task's success/failure test reads. ``damage_cause`` is a short human text, '' if intact."""
+
+    success: bool = False
+    damaged: bool = False
+    damage_cause: str = ""
+    dropped: bool = False
+    unstable: bool = False
+    squeeze_force_n: float = 0.0
+    peak_squeeze_force_n: float = 0.0
+    compression_strain: float = 0.0
+    extra: dict[str, float] = field(default_factory=dict)
+
+
+class SceneObject(Protocol):
+    """One manipulated object; see the module docstring for the call order."""
+
+    body_id: int
+    # Links of body_id that the DIGIT sees but that take no contact with the robot (surface texture); optional.
+    tactile_only_links: list[int]
+
+    def spawn(self, client: BulletClient, rng: np.random.Generator) -> None:
+        """Create the object (and its socket, branch, ...) in the client's world."""
+
+    def mark_rest(self) -> None:
+        """Take the current (settled) pose as the rest pose that success, drop and damage are measured from."""
+
+    def grasp_point(self) -> np.ndarray:
+        """World position (m) the gripper's gel centres should close on at the pre-grasp pose."""
+
+    def on_physics_step(self, grip: GripState, dt: float) -> None:
+        """Update events after one physics substep of ``dt`` seconds."""
+
+    def status(self) -> ObjectStatus:
+        """The object's current events."""

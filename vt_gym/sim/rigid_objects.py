@@ -1,0 +1,385 @@
+"""Rigid task objects: connectors plugged into sockets, a raw egg in an egg cup, a plastic glass.
+
+Each is a SceneObject (see objects_base). Values and where they come from are in the task specs (envs/*.toml);
+the defaults here are those of the rough connector, egg and glass specs so the classes are usable alone.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet
+from pybullet_utils.bullet_client import BulletClient
+
+from vt_gym.params import build_dataclass, check_positive, check_range
+from vt_gym.sim.objects_base import GripState, ObjectStatus
+
+HELD_FORCE_N = 0.05  # a finger "holds" when its normal force exceeds this; well below any grip the tasks need
+SATURATION = 0.98  # a holding constraint at 98 % of its force cap is sliding
+DROP_DISTANCE_M = 0.02  # fallen this far below its highest point while not held: dropped
+MAX_OBJECT_SPEED_M_S = 20.0  # nothing in these tasks moves faster than a dropped object (~1.5 m/s): blow-up
+
+
+class _RigidObject:
+    """Shared bookkeeping: rest pose, squeeze force, break test, drop test."""
+
+    break_force_n: float = math.inf
+    damage_word: str = "broken"
+
+    def __init__(self) -> None:
+        self.body_id = -1
+        self._status = ObjectStatus()
+        self._rest = np.zeros(3)
+        self._peak_z = 0.0
+        self._released = False  # unplugged or lifted off its support: from now on a drop is possible
+
+    def _start(self, client: BulletClient) -> None:
+        self.client = client
+        self.mark_rest()
+
+    def mark_rest(self) -> None:
+        """Take the current pose as the rest pose events are measured from (called after settling)."""
+        self._rest = self.position()
+        self._peak_z = self._rest[2]
+        self._status = ObjectStatus()
+        self._released = False
+
+    def position(self) -> np.ndarray:
+        return np.array(self.client.getBasePositionAndOrientation(self.body_id)[0])
+
+    def displacement_m(self) -> np.ndarray:
+        return self.position() - self._rest
+
+    def status(self) -> ObjectStatus:
+        return self._status
+
+    def _common_step(self, grip: GripState) -> np.ndarray:
+        s = self._status
+        pos = self.position()
+        speed = np.linalg.norm(self.client.getBaseVelocity(self.body_id)[0])
+        if not np.all(np.isfinite(pos)) or np.linalg.norm(pos - self._rest) > 2.0 or not speed < MAX_OBJECT_SPEED_M_S:
+            s.unstable = True
+            return pos
+        squeeze = float(np.mean(grip.normal_forces_n))
+        s.squeeze_force_n = squeeze
+        s.peak_squeeze_force_n = max(s.peak_squeeze_force_n, squeeze)
+        if squeeze > self.break_force_n and not s.damaged:
+            s.damaged = True
+            s.damage_cause = f"{self.damage_word}: squeeze force {squeeze:.1f} N > limit {self.break_force_n:.1f} N"
+        held = bool(np.all(grip.normal_forces_n > HELD_FORCE_N))
+        self._peak_z = max(self._peak_z, pos[2])
+        if self._released and not held and pos[2] < self._peak_z - DROP_DISTANCE_M:
+            s.dropped = True
+        s.extra["held"] = float(held)
+        s.extra["displacement_m"] = float(np.linalg.norm(pos - self._rest))
+        return pos
+
+
+def _xy(name: str, value: object) -> tuple[float, float]:
+    """A table position (x, y) in metres, from a tuple or a TOML list."""
+    try:
+        x, y = (float(v) for v in value)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be two numbers (x, y) in metres, got {value!r}") from None
+    check_range(f"{name}[0]", x, -0.3, 0.3)
+    check_range(f"{name}[1]", y, -0.3, 0.3)
+    return (x, y)
+
+
+def _box(half: tuple[float, float, float], centre: tuple[float, float, float]) -> dict:
+    return {"half": half, "centre": centre}
+
+
+def _compound(client: BulletClient, boxes: list[dict], rgba: tuple[float, ...]) -> tuple[int, int]:
+    n = len(boxes)
+    col = client.createCollisionShapeArray(
+        shapeTypes=[pybullet.GEOM_BOX] * n,
+        halfExtents=[b["half"] for b in boxes],
+        collisionFramePositions=[b["centre"] for b in boxes],
+    )
+    # PyBullet 3.2.7 crashes on rgbaColors for more than 16 shapes; colour large compounds after creation.
+    colours = {"rgbaColors": [rgba] * n} if n <= 16 else {}
+    vis = client.createVisualShapeArray(
+        shapeTypes=[pybullet.GEOM_BOX] * n,
+        halfExtents=[b["half"] for b in boxes],
+        visualFramePositions=[b["centre"] for b in boxes],
+        **colours,
+    )
+    return col, vis
+
+
+@dataclass
+class ConnectorParams:
+    """A connector plug in a socket. Sizes in metres, forces in newtons; sources in the task specs."""
+
+    width_m: float = 0.008  # across the grip (closing axis, world y)
+    depth_m: float = 0.016  # along world x
+    grip_height_m: float = 0.03  # part above the socket
+    insertion_depth_m: float = 0.01  # pulled out past this: unplugged
+    mass_kg: float = 0.012
+    friction: float = 1.0
+    holding_force_n: float = 12.0
+    ridge_pitch_m: float = 0.002  # 0 = smooth faces
+    ridge_height_m: float = 0.0005
+    socket_height_m: float = 0.04
+    position_m: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        self.position_m = _xy("position_m", self.position_m)
+        for name in ("width_m", "depth_m", "grip_height_m", "insertion_depth_m", "mass_kg", "socket_height_m"):
+            check_positive(name, getattr(self, name))
+        check_range("friction", self.friction, 0.0, 3.0)
+        check_range("holding_force_n", self.holding_force_n, 0.0, 500.0)
+        check_range("ridge_pitch_m", self.ridge_pitch_m, 0.0, 0.02)
+        check_range("ridge_height_m", self.ridge_height_m, 0.0, 0.003)
+        if self.ridge_height_m * 2 >= self.width_m:
+            raise ValueError(f"ridge_height_m must be below width_m/2={self.width_m / 2}, got {self.ridge_height_m}")
+
+
+class Connector(_RigidObject):
+    """Plug held in its socket by friction, modelled elasto-plastically: a fixed constraint capped at
+    ``holding_force_n`` holds the plug like a stiff spring (stiction); once the constraint saturates, its anchor
+    slides along with the plug, keeping the force at the cap (kinetic friction) instead of springing the plug back.
+    Removed once the plug is out past the insertion depth: unplugged."""
+
+    def __init__(self, **params: float) -> None:
+        super().__init__()
+        self.params = build_dataclass(ConnectorParams, params, "connector")
+        self._hold_cid: int | None = None
+        self.tactile_only_links: list[int] = []
+
+    def spawn(self, client: BulletClient, rng: np.random.Generator) -> None:
+        p = self.params
+        x, y = p.position_m
+        socket_col = client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=[0.015, 0.015, p.socket_height_m / 2])
+        socket_vis = client.createVisualShape(
+            pybullet.GEOM_BOX, halfExtents=[0.015, 0.015, p.socket_height_m / 2], rgbaColor=[0.1, 0.1, 0.1, 1]
+        )
+        self.socket_id = client.createMultiBody(0.0, socket_col, socket_vis, basePosition=[x, y, p.socket_height_m / 2])
+        total_h = p.grip_height_m + p.insertion_depth_m
+        core_half_w = p.width_m / 2 - (p.ridge_height_m if p.ridge_pitch_m > 0 else 0.0)
+        core_col, core_vis = _compound(
+            client, [_box((p.depth_m / 2, core_half_w, total_h / 2), (0.0, 0.0, 0.0))], (0.8, 0.6, 0.1, 1.0)
+        )
+        centre_z = p.socket_height_m - p.insertion_depth_m + total_h / 2
+        links: dict[str, list] = {}
+        if p.ridge_pitch_m > 0:
+            ridges = []
+            for k in range(int(p.grip_height_m // p.ridge_pitch_m)):
+                z = -total_h / 2 + p.insertion_depth_m + (k + 0.5) * p.ridge_pitch_m
+                for side in (-1.0, 1.0):
+                    yc = side * (core_half_w + p.ridge_height_m / 2)
+                    ridges.append(_box((p.depth_m / 2, p.ridge_height_m / 2, p.ridge_pitch_m / 4), (0.0, yc, z)))
+            ridge_col, ridge_vis = _compound(client, ridges, (0.6, 0.45, 0.05, 1.0))
+            links = {
+                "linkMasses": [1e-4],
+                "linkCollisionShapeIndices": [ridge_col],
+                "linkVisualShapeIndices": [ridge_vis],
+                "linkPositions": [[0, 0, 0]],
+                "linkOrientations": [[0, 0, 0, 1]],
+                "linkInertialFramePositions": [[0, 0, 0]],
+                "linkInertialFrameOrientations": [[0, 0, 0, 1]],
+                "linkParentIndices": [0],
+                "linkJointTypes": [pybullet.JOINT_FIXED],
+                "linkJointAxis": [[0, 0, 1]],
+            }
+            # The ridges are the surface the gel sees (the DIGIT rays hit them) but they take no contact forces:
+            # box ridges would hook into the box gel and hold the plug by interlock instead of by friction.
+            self.tactile_only_links = [0]
+        self.body_id = client.createMultiBody(p.mass_kg, core_col, core_vis, basePosition=[x, y, centre_z], **links)
+        client.changeDynamics(self.body_id, -1, lateralFriction=p.friction, spinningFriction=0.001)
+        client.setCollisionFilterPair(self.body_id, self.socket_id, -1, -1, 0)
+        # Parent = plug, child = world (the socket is static): the child pivot is then a world position.
+        self._hold_cid = client.createConstraint(
+            self.body_id,
+            -1,
+            -1,
+            -1,
+            pybullet.JOINT_FIXED,
+            [0, 0, 0],
+            parentFramePosition=[0, 0, 0],
+            childFramePosition=[x, y, centre_z],
+        )
+        client.changeConstraint(self._hold_cid, maxForce=p.holding_force_n)
+        self._anchor_z = self._last_z = centre_z
+        self._start(client)
+
+    def grasp_point(self) -> np.ndarray:
+        p = self.params
+        # The DIGIT fingertip reaches 15.4 mm below the gel centre: 19 mm above the socket it clears it by 3.6 mm.
+        return np.array([*p.position_m, p.socket_height_m + 0.019])
+
+    def on_physics_step(self, grip: GripState, dt: float) -> None:
+        pos = self._common_step(grip)
+        if self._status.unstable:
+            return
+        lift = pos[2] - self._rest[2]
+        if self._hold_cid is not None:
+            if lift > self.params.insertion_depth_m:
+                self.client.removeConstraint(self._hold_cid)
+                self._hold_cid = None
+                self._released = True
+                self._status.success = True
+            else:
+                force_z = self.client.getConstraintState(self._hold_cid)[2]
+                if abs(force_z) >= SATURATION * self.params.holding_force_n:
+                    # Sliding: the anchor follows the plug, so the force stays at the cap.
+                    self._anchor_z += pos[2] - self._last_z
+                    x, y = self.params.position_m
+                    self.client.changeConstraint(
+                        self._hold_cid, jointChildPivot=[x, y, self._anchor_z], maxForce=self.params.holding_force_n
+                    )
+                self._status.extra["socket_force_n"] = float(abs(force_z))
+        self._last_z = pos[2]
+        self._status.extra["unplugged_m"] = float(lift)
+
+
+@dataclass
+class EggParams:
+    """A raw hen's egg standing in an egg cup. Sources in envs/lift_egg.toml."""
+
+    equator_radius_m: float = 0.0215
+    half_length_m: float = 0.0285
+    mass_kg: float = 0.06
+    friction: float = 0.25
+    break_force_n: float = 25.0
+    lift_height_m: float = 0.05
+    position_m: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        self.position_m = _xy("position_m", self.position_m)
+        for name in ("equator_radius_m", "half_length_m", "mass_kg", "break_force_n", "lift_height_m"):
+            check_positive(name, getattr(self, name))
+        check_range("friction", self.friction, 0.0, 3.0)
+
+
+def _ellipsoid_mesh(a: float, c: float, n_lat: int = 10, n_lon: int = 16) -> tuple[list[list[float]], list[int]]:
+    """Vertices and triangle indices of an ellipsoid (equatorial radius ``a``, half-length ``c``).
+
+    The collision shape is the vertices' convex hull; the triangles are for the visual shape.
+    """
+    verts = [[0.0, 0.0, c]]
+    for i in range(1, n_lat):
+        theta = math.pi * i / n_lat
+        for j in range(n_lon):
+            phi = 2 * math.pi * j / n_lon
+            verts.append(
+                [a * math.sin(theta) * math.cos(phi), a * math.sin(theta) * math.sin(phi), c * math.cos(theta)]
+            )
+    verts.append([0.0, 0.0, -c])
+    bottom = len(verts) - 1
+
+    def ring(i: int, j: int) -> int:
+        return 1 + (i - 1) * n_lon + j % n_lon
+
+    tris: list[int] = []
+    for j in range(n_lon):
+        tris += [0, ring(1, j), ring(1, j + 1)]
+        tris += [bottom, ring(n_lat - 1, j + 1), ring(n_lat - 1, j)]
+        for i in range(1, n_lat - 1):
+            tris += [ring(i, j), ring(i + 1, j), ring(i + 1, j + 1), ring(i, j), ring(i + 1, j + 1), ring(i, j + 1)]
+    return verts, tris
+
+
+class _LiftedObject(_RigidObject):
+    """An object standing on a support that the task lifts by ``params.lift_height_m`` while held."""
+
+    params: EggParams | GlassParams
+
+    def grasp_point(self) -> np.ndarray:
+        return self.position()
+
+    def on_physics_step(self, grip: GripState, dt: float) -> None:
+        pos = self._common_step(grip)
+        lift = pos[2] - self._rest[2]
+        if lift > 0.01:
+            self._released = True
+        if lift >= self.params.lift_height_m and self._status.extra.get("held", 0.0) > 0:
+            self._status.success = True
+        self._status.extra["lift_m"] = float(lift)
+
+
+class Egg(_LiftedObject):
+    """Breaks (damage) when the mean finger normal force exceeds ``break_force_n``; succeeds when lifted."""
+
+    damage_word = "broken"
+
+    def __init__(self, **params: float) -> None:
+        super().__init__()
+        self.params = build_dataclass(EggParams, params, "egg")
+        self.break_force_n = self.params.break_force_n
+
+    def spawn(self, client: BulletClient, rng: np.random.Generator) -> None:
+        p = self.params
+        x, y = p.position_m
+        verts, tris = _ellipsoid_mesh(p.equator_radius_m, p.half_length_m)
+        col = client.createCollisionShape(pybullet.GEOM_MESH, vertices=verts)
+        vis = client.createVisualShape(pybullet.GEOM_MESH, vertices=verts, indices=tris, rgbaColor=[0.95, 0.9, 0.8, 1])
+        # Egg cup: a ring of 12 small blocks around the egg's lower end keeps it upright.
+        ring_r, ring_h = 0.7 * p.equator_radius_m, 0.012
+        boxes = []
+        for k in range(12):
+            ang = 2 * math.pi * k / 12
+            boxes.append(
+                _box(
+                    (0.004, 0.006, ring_h / 2),
+                    (ring_r * math.cos(ang) * 1.35, ring_r * math.sin(ang) * 1.35, ring_h / 2),
+                )
+            )
+        cup_col, cup_vis = _compound(client, boxes, (0.3, 0.5, 0.8, 1.0))
+        self.cup_id = client.createMultiBody(0.0, cup_col, cup_vis, basePosition=[x, y, 0.0])
+        # Rest height: where the ellipsoid meets the ring's inner top edge.
+        inner = ring_r * 1.35 - 0.004
+        z_contact = p.half_length_m * math.sqrt(max(0.0, 1 - (inner / p.equator_radius_m) ** 2))
+        centre_z = ring_h + z_contact
+        self.body_id = client.createMultiBody(p.mass_kg, col, vis, basePosition=[x, y, centre_z])
+        client.changeDynamics(self.body_id, -1, lateralFriction=p.friction, spinningFriction=0.001, rollingFriction=0.0)
+        client.changeDynamics(self.cup_id, -1, lateralFriction=0.5)
+        self._start(client)
+
+
+@dataclass
+class GlassParams:
+    """A thin-walled plastic drinking glass standing on the table. Sources in envs/lift_glass.toml."""
+
+    radius_m: float = 0.03
+    height_m: float = 0.09
+    mass_kg: float = 0.012
+    friction: float = 0.5
+    crush_force_n: float = 5.0
+    lift_height_m: float = 0.05
+    position_m: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        self.position_m = _xy("position_m", self.position_m)
+        for name in ("radius_m", "height_m", "mass_kg", "crush_force_n", "lift_height_m"):
+            check_positive(name, getattr(self, name))
+        check_range("friction", self.friction, 0.0, 3.0)
+        check_range("radius_m", self.radius_m, 0.005, 0.039)
+
+
+class Glass(_LiftedObject):
+    """Crushed (damage) when the squeeze force exceeds ``crush_force_n``; succeeds when lifted."""
+
+    damage_word = "crushed"
+
+    def __init__(self, **params: float) -> None:
+        super().__init__()
+        self.params = build_dataclass(GlassParams, params, "glass")
+        self.break_force_n = self.params.crush_force_n
+
+    def spawn(self, client: BulletClient, rng: np.random.Generator) -> None:
+        p = self.params
+        x, y = p.position_m
+        col = client.createCollisionShape(pybullet.GEOM_CYLINDER, radius=p.radius_m, height=p.height_m)
+        vis = client.createVisualShape(
+            pybullet.GEOM_CYLINDER, radius=p.radius_m, length=p.height_m, rgbaColor=[0.7, 0.85, 1.0, 0.8]
+        )
+        self.body_id = client.createMultiBody(p.mass_kg, col, vis, basePosition=[x, y, p.height_m / 2])
+        client.changeDynamics(self.body_id, -1, lateralFriction=p.friction, spinningFriction=0.001)
+        self._start(client)
+
+    def grasp_point(self) -> np.ndarray:
+        return self.position() + np.array([0.0, 0.0, 0.01])

@@ -1,0 +1,245 @@
+"""The Franka Panda with a DIGIT on each finger: loading, Cartesian and gripper control, measurements.
+
+The arm comes from pybullet_data's panda.urdf (its meshes are read from there at run time); its two stock fingers
+are replaced by the DIGIT fingers of ``urdf/digit_fingers.urdf.xml``. The gripper is driven like the Franka hand: a
+width target approached at a bounded speed, pressing with a force that grows with the remaining width error
+(``finger_drive_stiffness_n_m``, the series compliance of drive and sensor mount) up to ``max_finger_force_n``.
+The gel pads give under load through their contact stiffness, so the measured width keeps shrinking while the
+gripper tightens on a rigid object.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet
+import pybullet_data
+from pybullet_utils.bullet_client import BulletClient
+
+from vt_gym.assets import asset_path
+
+ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
+FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
+SIDES = ("left", "right")
+# Gripper pointing straight down: hand +z along world -z (rotation of pi about world x).
+DOWNWARD_ORIENTATION = (1.0, 0.0, 0.0, 0.0)
+# Joint configuration close to the pre-grasp poses; seeds IK and its null space (panda-gym uses a similar one).
+REST_POSE = (0.0, 0.35, 0.0, -2.2, 0.0, 2.55, 0.785)
+MAX_WIDTH_M = 0.08  # Franka Hand stroke, 80 mm (datasheet)
+DRIVE_TIME_CONSTANT_S = 0.02  # free fingers approach the width target with this time constant
+
+
+@dataclass(frozen=True)
+class RobotParams:
+    """Physical parameters of the DIGIT gripper; every one can be overridden through gym.make kwargs.
+
+    gel_contact_stiffness_n_m: stiffness of the gel per PyBullet contact point. PyBullet applies it at each
+        contact point, so a flat face (4 points) sees about 2e4 N/m and a curved object (1-2 points) 5e3-1e4 N/m:
+        the gel gives about a millimetre at 20 N on a flat connector and at 5-10 N on an egg, the order of a
+        DIGIT's 3 mm silicone gel under the Franka hand's grasp forces (issue #2: "a millimetre or two").
+    gel_contact_damping_n_s_m: about critical damping of a 0.1 kg finger on that stiffness (2 sqrt(k m) ~ 45).
+    gel_friction: silicone elastomer on dry surfaces, about 1 (PyBullet multiplies it with the object's value,
+        so an object's own friction coefficient is the effective one).
+    finger_drive_stiffness_n_m: force per metre of remaining width error per finger; 2000 N/m makes the paper's
+        1 mm tightening step add about 1 N of grip, so the number of tightenings grows with the force a task needs.
+    max_finger_force_n: 70 N, the Franka Hand's continuous grasping force (datasheet).
+    max_gripper_speed_m_s: 0.05 m/s width change, the Franka Hand's maximum speed (datasheet 50 mm/s).
+    max_ee_speed_m_s: Cartesian speed limit of the end-effector target; 0.1 m/s keeps IK tracking smooth.
+    """
+
+    gel_contact_stiffness_n_m: float = 5.0e3
+    gel_contact_damping_n_s_m: float = 45.0
+    gel_friction: float = 1.0
+    finger_drive_stiffness_n_m: float = 2000.0
+    max_finger_force_n: float = 70.0
+    max_gripper_speed_m_s: float = 0.05
+    max_ee_speed_m_s: float = 0.1
+    base_position_m: tuple[float, float, float] = (-0.55, 0.0, 0.0)
+
+
+def _assembled_urdf() -> Path:
+    """Write (once per content) the Panda URDF with DIGIT fingers into the temp dir and return its path."""
+    panda_dir = Path(pybullet_data.getDataPath()) / "franka_panda"
+    text = (panda_dir / "panda.urdf").read_text()
+    for name in ("panda_leftfinger", "panda_rightfinger", "panda_grasptarget"):
+        text = re.sub(rf'<link name="{name}">.*?</link>', "", text, flags=re.S)
+    for name in (*FINGER_JOINTS, "panda_grasptarget_hand"):
+        text = re.sub(rf'<joint name="{name}".*?</joint>', "", text, flags=re.S)
+    text = text.replace("package://meshes/", f"{(panda_dir / 'meshes').as_posix()}/")
+    fingers = asset_path("urdf", "digit_fingers.urdf.xml").read_text()
+    grasp_target = (
+        '<link name="panda_grasptarget"><inertial><mass value="0"/>'
+        '<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>'
+        '<joint name="panda_grasptarget_hand" type="fixed"><parent link="panda_hand"/>'
+        '<child link="panda_grasptarget"/><origin rpy="0 0 0" xyz="0 0 0.105"/></joint>'
+    )
+    text = text.replace("</robot>", fingers + grasp_target + "\n</robot>")
+    digest = hashlib.sha1(text.encode()).hexdigest()[:12]
+    path = Path(tempfile.gettempdir()) / f"vt_gym_panda_digit_{digest}.urdf"
+    if not path.exists():
+        tmp = path.with_suffix(f".{np.random.default_rng().integers(1 << 30)}.tmp")
+        tmp.write_text(text)
+        tmp.replace(path)
+    return path
+
+
+class PandaDigit:
+    """The robot in one client. Construct after the world is built; call ``reset`` at each episode start."""
+
+    def __init__(self, client: BulletClient, params: RobotParams, time_step_s: float) -> None:
+        self.client = client
+        self.params = params
+        self.time_step_s = time_step_s
+        self.body_id = client.loadURDF(
+            str(_assembled_urdf()),
+            basePosition=params.base_position_m,
+            useFixedBase=True,
+            flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+        )
+        names = {client.getJointInfo(self.body_id, j)[1].decode(): j for j in range(client.getNumJoints(self.body_id))}
+        links = {client.getJointInfo(self.body_id, j)[12].decode(): j for j in range(client.getNumJoints(self.body_id))}
+        self.arm_joints = [names[n] for n in ARM_JOINTS]
+        self.finger_joints = [names[n] for n in FINGER_JOINTS]
+        self.ee_link = links["panda_grasptarget"]
+        self.hand_link = links["panda_hand"]
+        self.gel_links = [links[f"digit_{s}_gel"] for s in SIDES]
+        self.pad_links = [links[f"digit_{s}_gel_pad"] for s in SIDES]
+        self.housing_links = [links[f"digit_{s}_housing"] for s in SIDES]
+        self._finger_of_link = {
+            link: i for i, pair in enumerate(zip(self.pad_links, self.housing_links)) for link in pair
+        }
+        self._configure_collisions_and_contacts()
+        self.width_target_m = MAX_WIDTH_M
+        self.ee_target_m = np.zeros(3)
+
+    def _configure_collisions_and_contacts(self) -> None:
+        c, p = self.client, self.params
+        # Only the hand and the DIGIT fingers touch the world: the arm never needs to, and it is cheaper.
+        for link in range(-1, self.hand_link):
+            c.setCollisionFilterGroupMask(self.body_id, link, 0, 0)
+        for pad in self.pad_links:
+            c.changeDynamics(
+                self.body_id,
+                pad,
+                contactStiffness=p.gel_contact_stiffness_n_m,
+                contactDamping=p.gel_contact_damping_n_s_m,
+                lateralFriction=p.gel_friction,
+                spinningFriction=0.001,
+                rollingFriction=0.0,
+                frictionAnchor=1,
+            )
+        for housing in self.housing_links:
+            c.changeDynamics(self.body_id, housing, lateralFriction=0.5)
+        for joint in self.finger_joints:
+            # Free the default velocity motor so our drive law below is the only actuator.
+            c.setJointMotorControl2(self.body_id, joint, pybullet.VELOCITY_CONTROL, force=0.0)
+            c.changeDynamics(self.body_id, joint, jointDamping=0.0, linearDamping=0.0, angularDamping=0.0)
+        gear = c.createConstraint(
+            self.body_id,
+            self.finger_joints[0],
+            self.body_id,
+            self.finger_joints[1],
+            jointType=pybullet.JOINT_GEAR,
+            jointAxis=[0, 1, 0],
+            parentFramePosition=[0, 0, 0],
+            childFramePosition=[0, 0, 0],
+        )
+        # Both joints open positively, so equal positions mean gear ratio -1 in Bullet's convention.
+        c.changeConstraint(gear, gearRatio=-1, erp=0.2, maxForce=2.0 * p.max_finger_force_n)
+
+    # ---------------------------------------------------------------- reset and control
+    def reset(self, ee_position_m: np.ndarray, width_m: float) -> None:
+        """Teleport to a joint configuration with the gel centre midpoint at ``ee_position_m``, gripper open."""
+        c = self.client
+        for j, q in zip(self.arm_joints, REST_POSE):
+            c.resetJointState(self.body_id, j, q)
+        for _ in range(20):  # iterate IK on the teleported pose for an exact start
+            q = self._ik(ee_position_m)
+            for j, qj in zip(self.arm_joints, q):
+                c.resetJointState(self.body_id, j, qj)
+        for j in self.finger_joints:
+            c.resetJointState(self.body_id, j, width_m / 2.0)
+        self.ee_target_m = np.asarray(ee_position_m, dtype=float).copy()
+        self.width_target_m = float(width_m)
+        self.command_arm()
+
+    def _ik(self, position: np.ndarray) -> list[float]:
+        q = self.client.calculateInverseKinematics(
+            self.body_id,
+            self.ee_link,
+            list(position),
+            DOWNWARD_ORIENTATION,
+            lowerLimits=[-2.9, -1.76, -2.9, -3.07, -2.9, -0.02, -2.9],
+            upperLimits=[2.9, 1.76, 2.9, -0.07, 2.9, 3.75, 2.9],
+            jointRanges=[5.8, 3.5, 5.8, 3.0, 5.8, 3.8, 5.8],
+            restPoses=list(REST_POSE),
+            maxNumIterations=20,
+            residualThreshold=1e-5,
+        )
+        return list(q[:7])
+
+    def command_arm(self) -> None:
+        """Joint position targets from IK of the Cartesian target; called once per control step."""
+        q = self._ik(self.ee_target_m)
+        self.client.setJointMotorControlArray(
+            self.body_id,
+            self.arm_joints,
+            pybullet.POSITION_CONTROL,
+            targetPositions=q,
+            forces=[87.0] * 4 + [12.0] * 3,
+            positionGains=[0.3] * 7,
+            velocityGains=[1.0] * 7,
+        )
+
+    def drive_gripper(self) -> None:
+        """The finger drive law, applied every physics substep (see the module docstring)."""
+        c, p = self.client, self.params
+        # One drive for both fingers, as the Franka hand's single motor: both push with the same force, set by
+        # the width error; the gear constraint keeps their positions symmetric.
+        width = sum(state[0] for state in c.getJointStates(self.body_id, self.finger_joints))
+        error = (self.width_target_m - width) / 2.0
+        half_speed = p.max_gripper_speed_m_s / 2.0
+        velocity = min(half_speed, max(-half_speed, error / DRIVE_TIME_CONSTANT_S))
+        force = min(p.max_finger_force_n, p.finger_drive_stiffness_n_m * abs(error))
+        c.setJointMotorControlArray(
+            self.body_id,
+            self.finger_joints,
+            pybullet.VELOCITY_CONTROL,
+            targetVelocities=[velocity, velocity],
+            forces=[force, force],
+        )
+
+    # ---------------------------------------------------------------- measurements
+    def gripper_width_m(self) -> float:
+        """Measured gel-to-gel distance (the finger joint positions add up to it by construction of the URDF)."""
+        return float(sum(state[0] for state in self.client.getJointStates(self.body_id, self.finger_joints)))
+
+    def ee_position_m(self) -> np.ndarray:
+        return np.array(self.client.getLinkState(self.body_id, self.ee_link, computeForwardKinematics=True)[4])
+
+    def gel_poses(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """World (position, quaternion xyzw) of the two gel frames."""
+        out = []
+        for link in self.gel_links:
+            s = self.client.getLinkState(self.body_id, link, computeForwardKinematics=True)
+            out.append((np.array(s[4]), np.array(s[5])))
+        return out
+
+    def finger_contact(self, other_body: int) -> tuple[np.ndarray, np.ndarray]:
+        """Per-finger normal force (N) on ``other_body`` and the total contact force vector (N) the fingers feel."""
+        normal = np.zeros(2)
+        total = np.zeros(3)
+        for cp in self.client.getContactPoints(bodyA=self.body_id, bodyB=other_body):
+            side = self._finger_of_link.get(cp[3])
+            if side is None:
+                continue
+            fn = cp[9]
+            normal[side] += fn
+            for k in range(3):
+                total[k] += fn * cp[7][k] + cp[10] * cp[11][k] + cp[12] * cp[13][k]
+        return normal, total

@@ -1,0 +1,54 @@
+"""One PyBullet DIRECT client per env, never the global module state, so many envs can live in one process."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import pybullet
+import pybullet_data
+from pybullet_utils.bullet_client import BulletClient
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """Time stepping of the world.
+
+    time_step_s: physics step; the control step is ``substeps * time_step_s`` (dm_control's rule: an integer
+    multiple, checked where the env is built).
+    deformable: use PyBullet's deformable world (FEM soft bodies); slower, so only soft tasks ask for it.
+    solver_iterations: Bullet's constraint solver iterations; 30 (PyBullet uses 50) keeps the grasps stable for
+        less cost: contacts with the 9-joint arm dominate the step time.
+    """
+
+    time_step_s: float = 1.0 / 240.0
+    substeps: int = 4
+    deformable: bool = False
+    gravity_m_s2: float = -9.81
+    solver_iterations: int = 30
+
+
+def make_client(physics: PhysicsConfig) -> BulletClient:
+    """A fresh headless world with gravity, a ground plane and the configured stepping."""
+    client = BulletClient(connection_mode=pybullet.DIRECT)
+    build_world(client, physics)
+    return client
+
+
+def build_world(client: BulletClient, physics: PhysicsConfig) -> int:
+    """Reset ``client`` to an empty world with a ground plane; returns the plane's body id.
+
+    A soft body cannot be restored by saveState/restoreState, so every reset rebuilds the scene from here.
+    """
+    if physics.deformable:
+        client.resetSimulation(pybullet.RESET_USE_DEFORMABLE_WORLD)
+    else:
+        client.resetSimulation()
+    client.setAdditionalSearchPath(pybullet_data.getDataPath())
+    client.setPhysicsEngineParameter(
+        fixedTimeStep=physics.time_step_s,
+        numSubSteps=1,
+        numSolverIterations=physics.solver_iterations,
+        deterministicOverlappingPairs=1,
+    )
+    client.setGravity(0.0, 0.0, physics.gravity_m_s2)
+    return client.loadURDF("plane.urdf", useFixedBase=True)
