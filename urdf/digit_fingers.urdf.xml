@@ -7,7 +7,9 @@
   - panda_finger_jointN: prismatic, q in [0, 0.04] m (Franka hand: 80 mm stroke, datasheet).
     The gel surfaces lie at y = +/- q, so the gripper width (gel-to-gel distance) is q1 + q2.
   - digit_*_housing: the DIGIT body, 22 x 18 x 62 mm box behind the gel (DIGIT: about 20 x 27 x 18 mm, Lambeta 2020,
-    lengthened here to also stand for the Panda finger it is mounted on).
+    lengthened here to also stand for the Panda finger it is mounted on). Its 0.4 kg is the finger's effective
+    moving mass: finger, DIGIT (about 20 g) and the reflected inertia of the hand's geared drive; it also keeps the
+    explicit finger-force law of vt_gym.sim.robot stable at the 1/120 s physics step.
   - digit_*_gel_pad: the 24 x 18 mm elastomer pad, 3 mm thick; its contact stiffness (set at load time from the
     task spec) makes it give under load like the real gel.
   - digit_*_gel: massless marker whose frame is the sensor's gel frame: origin at the centre of the gel surface,
@@ -15,7 +17,7 @@
     The gel centre sits 0.105 m from the hand origin, at the Panda's grasp target.
 -->
   <link name="digit_left_housing">
-    <inertial><origin xyz="0 0.012 0.031"/><mass value="0.1"/><inertia ixx="4e-5" ixy="0" ixz="0" iyy="4e-5" iyz="0" izz="1e-5"/></inertial>
+    <inertial><origin xyz="0 0.012 0.031"/><mass value="0.4"/><inertia ixx="1.6e-4" ixy="0" ixz="0" iyy="1.6e-4" iyz="0" izz="4e-5"/></inertial>
     <visual><origin xyz="0 0.012 0.031"/><geometry><box size="0.022 0.018 0.062"/></geometry><material name="digit_grey"><color rgba="0.25 0.25 0.28 1"/></material></visual>
     <collision><origin xyz="0 0.012 0.031"/><geometry><box size="0.022 0.018 0.062"/></geometry></collision>
   </link>
@@ -41,7 +43,7 @@
   </joint>
 
   <link name="digit_right_housing">
-    <inertial><origin xyz="0 -0.012 0.031"/><mass value="0.1"/><inertia ixx="4e-5" ixy="0" ixz="0" iyy="4e-5" iyz="0" izz="1e-5"/></inertial>
+    <inertial><origin xyz="0 -0.012 0.031"/><mass value="0.4"/><inertia ixx="1.6e-4" ixy="0" ixz="0" iyy="1.6e-4" iyz="0" izz="4e-5"/></inertial>
     <visual><origin xyz="0 -0.012 0.031"/><geometry><box size="0.022 0.018 0.062"/></geometry><material name="digit_grey"/></visual>
     <collision><origin xyz="0 -0.012 0.031"/><geometry><box size="0.022 0.018 0.062"/></geometry></collision>
   </link>

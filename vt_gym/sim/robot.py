@@ -31,22 +31,22 @@ DOWNWARD_ORIENTATION = (1.0, 0.0, 0.0, 0.0)
 # Joint configuration close to the pre-grasp poses; seeds IK and its null space (panda-gym uses a similar one).
 REST_POSE = (0.0, 0.35, 0.0, -2.2, 0.0, 2.55, 0.785)
 MAX_WIDTH_M = 0.08  # Franka Hand stroke, 80 mm (datasheet)
-DRIVE_TIME_CONSTANT_S = 0.02  # free fingers approach the width target with this time constant
 
 
 @dataclass(frozen=True)
 class RobotParams:
     """Physical parameters of the DIGIT gripper; every one can be overridden through gym.make kwargs.
 
-    gel_contact_stiffness_n_m: stiffness of the gel per PyBullet contact point. PyBullet applies it at each
-        contact point, so a flat face (4 points) sees about 2e4 N/m and a curved object (1-2 points) 5e3-1e4 N/m:
-        the gel gives about a millimetre at 20 N on a flat connector and at 5-10 N on an egg, the order of a
-        DIGIT's 3 mm silicone gel under the Franka hand's grasp forces (issue #2: "a millimetre or two").
+    gel_contact_stiffness_n_m: stiffness of the gel per PyBullet contact point (PyBullet applies it at each point
+        of a contact manifold, so the effective stiffness depends on the contact). Measured with the default 5e3:
+        the gel gives 1.6 mm per side at 8 N on the flat connector and 1.8 mm at 54 N on the egg, "a millimetre or
+        two" at the Franka hand's grasp forces (issue #2), the order of a DIGIT's 3 mm silicone gel.
     gel_contact_damping_n_s_m: about critical damping of a 0.1 kg finger on that stiffness (2 sqrt(k m) ~ 45).
     gel_friction: silicone elastomer on dry surfaces, about 1 (PyBullet multiplies it with the object's value,
         so an object's own friction coefficient is the effective one).
-    finger_drive_stiffness_n_m: force per metre of remaining width error per finger; 2000 N/m makes the paper's
-        1 mm tightening step add about 1 N of grip, so the number of tightenings grows with the force a task needs.
+    finger_drive_stiffness_n_m: force per metre of remaining width error per finger (half the width error); 4000 N/m
+        makes the paper's 1 mm tightening step add about 2 N of grip per finger, so the number of tightenings grows
+        with the force a task needs (a model choice standing for drive, finger and mount compliance).
     max_finger_force_n: 70 N, the Franka Hand's continuous grasping force (datasheet).
     max_gripper_speed_m_s: 0.05 m/s width change, the Franka Hand's maximum speed (datasheet 50 mm/s).
     max_ee_speed_m_s: Cartesian speed limit of the end-effector target; 0.1 m/s keeps IK tracking smooth.
@@ -55,7 +55,7 @@ class RobotParams:
     gel_contact_stiffness_n_m: float = 5.0e3
     gel_contact_damping_n_s_m: float = 45.0
     gel_friction: float = 1.0
-    finger_drive_stiffness_n_m: float = 2000.0
+    finger_drive_stiffness_n_m: float = 4000.0
     max_finger_force_n: float = 70.0
     max_gripper_speed_m_s: float = 0.05
     max_ee_speed_m_s: float = 0.1
@@ -110,6 +110,9 @@ class PandaDigit:
         self.gel_links = [links[f"digit_{s}_gel"] for s in SIDES]
         self.pad_links = [links[f"digit_{s}_gel_pad"] for s in SIDES]
         self.housing_links = [links[f"digit_{s}_housing"] for s in SIDES]
+        # 0.7 x critical damping of the finger's moving mass on the drive stiffness: settles without ringing.
+        moving_mass = sum(client.getDynamicsInfo(self.body_id, j)[0] for j in self.finger_joints) / 2
+        self._drive_damping = 1.4 * float(np.sqrt(params.finger_drive_stiffness_n_m * moving_mass))
         self._finger_of_link = {
             link: i for i, pair in enumerate(zip(self.pad_links, self.housing_links)) for link in pair
         }
@@ -197,22 +200,20 @@ class PandaDigit:
         )
 
     def drive_gripper(self) -> None:
-        """The finger drive law, applied every physics substep (see the module docstring)."""
+        """The finger drive law, applied every physics substep (see the module docstring).
+
+        One drive for both fingers, as the Franka hand's single motor: both push with the same force
+        F = k (w_target - w) / 2 - c v, clipped to the force limit, applied as a joint force so the contact
+        solver balances exactly that force (a velocity motor's force is only what the iterative solver reaches,
+        well below its cap in a stiff grasp). The gear constraint keeps the two fingers symmetric.
+        """
         c, p = self.client, self.params
-        # One drive for both fingers, as the Franka hand's single motor: both push with the same force, set by
-        # the width error; the gear constraint keeps their positions symmetric.
-        width = sum(state[0] for state in c.getJointStates(self.body_id, self.finger_joints))
-        error = (self.width_target_m - width) / 2.0
-        half_speed = p.max_gripper_speed_m_s / 2.0
-        velocity = min(half_speed, max(-half_speed, error / DRIVE_TIME_CONSTANT_S))
-        force = min(p.max_finger_force_n, p.finger_drive_stiffness_n_m * abs(error))
-        c.setJointMotorControlArray(
-            self.body_id,
-            self.finger_joints,
-            pybullet.VELOCITY_CONTROL,
-            targetVelocities=[velocity, velocity],
-            forces=[force, force],
-        )
+        states = c.getJointStates(self.body_id, self.finger_joints)
+        width = states[0][0] + states[1][0]
+        velocity = 0.5 * (states[0][1] + states[1][1])
+        force = p.finger_drive_stiffness_n_m * (self.width_target_m - width) / 2.0 - self._drive_damping * velocity
+        force = min(p.max_finger_force_n, max(-p.max_finger_force_n, force))
+        c.setJointMotorControlArray(self.body_id, self.finger_joints, pybullet.TORQUE_CONTROL, forces=[force, force])
 
     # ---------------------------------------------------------------- measurements
     def gripper_width_m(self) -> float:
