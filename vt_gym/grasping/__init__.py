@@ -1,0 +1,6 @@
+"""Grasping pipeline of the paper's Sec. III-C: RGB-D point cloud, region of interest, grasp sampling."""
+
+from vt_gym.grasping.camera import CameraIntrinsics, DepthCamera, RgbdFrame
+from vt_gym.grasping.sampler import AntipodalSphereSampler, Grasp, GraspSampler
+
+__all__ = ["AntipodalSphereSampler", "CameraIntrinsics", "DepthCamera", "Grasp", "GraspSampler", "RgbdFrame"]
