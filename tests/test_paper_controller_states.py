@@ -40,6 +40,7 @@ def make_controller(**kw: Any) -> PaperController:
         "motion_speed_m_s": SPEED,
         "noise_frames": K,
         "reference_frames": N,
+        "settle_frames": 0,  # the literal algorithm; the settling wait has a test of its own
     }
     params.update(kw)
     return PaperController(**params)
@@ -443,3 +444,44 @@ def test_unknown_toml_key_is_rejected(tmp_path: Any) -> None:
         pc.load_defaults(path)
     path.write_text("tau_d_ini = 0.02\n")
     assert pc.load_defaults(path) == {"tau_d_ini": 0.02}
+
+
+class LaggingWorld(FakeWorld):
+    """A gripper whose fingers trail the width target (as the simulated drive does) and report the target."""
+
+    def __init__(self, seed: int = 0, lag: float = 0.5) -> None:
+        super().__init__(seed)
+        self.target = self.width
+        self.lag = lag
+
+    def obs(self) -> dict[str, np.ndarray]:
+        out = super().obs()
+        out["gripper_width_target"] = np.array([self.target], np.float32)
+        return out
+
+    def apply(self, action: np.ndarray) -> None:
+        action = np.asarray(action, dtype=np.float64).reshape(4)
+        self.ee = self.ee + action[:3] * MAX_EE
+        self.target = max(0.0, self.target + action[3] * MAX_WIDTH)
+        self.width += (1.0 - self.lag) * (self.target - self.width)
+
+
+def test_touch_stops_the_gripper_where_it_is() -> None:
+    world = LaggingWorld()
+    rec = Recorder(make_controller(), world)
+    rec.run_until(in_state(S.REFERENCE_HOLD))
+    rec.step()
+    # Like the Franka gripper's stop(): the target jumped back to the measured width, so nothing keeps squeezing.
+    assert world.target == pytest.approx(world.width, abs=2e-6)
+    assert rec.actions_in(S.CLOSE)[-1][3] > 0.0
+
+
+def test_holding_reference_waits_for_the_fingers_to_settle() -> None:
+    world = LaggingWorld(lag=0.8)
+    rec = Recorder(make_controller(settle_frames=3, settle_tolerance_m=1e-7), world)
+    rec.run_until(in_state(S.MANIPULATE))
+    waited = len(rec.actions_in(S.REFERENCE_HOLD)) - N
+    assert waited >= 3
+    # The reference frames were taken once the width had stopped changing.
+    widths = [float(o["gripper_width"][0]) for s, o, _ in rec.trace if s is S.REFERENCE_HOLD][-N:]
+    assert max(widths) - min(widths) < 1e-6

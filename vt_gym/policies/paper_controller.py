@@ -54,6 +54,8 @@ __all__ = ["ControllerState", "PaperController", "load_defaults"]
 
 SENSOR_KEYS: tuple[str, ...] = ("tactile_left", "tactile_right")
 _WIDTH_KEY, _EE_KEY = "gripper_width", "ee_position"
+_TARGET_KEY = "gripper_width_target"  # optional: lets the controller stop the gripper where it is
+MAX_SETTLE_FRAMES = 60  # never wait more than 1 s (at 60 Hz) for the gripper to come to rest
 
 
 class ControllerState(IntEnum):
@@ -150,7 +152,8 @@ class PaperController:
         tighten_step_m: float = 0.001,
         threshold_gain: float = 2.0,
         reverse_tolerance_m: float = 0.0002,
-        settle_frames: int = 0,
+        settle_frames: int = 3,
+        settle_tolerance_m: float = 5.0e-6,
         sensor_keys: Sequence[str] = SENSOR_KEYS,
     ) -> None:
         pos = {"low": 0.0, "low_open": True}
@@ -170,6 +173,7 @@ class PaperController:
             "reverse_tolerance_m", reverse_tolerance_m, **pos
         )
         self.settle_frames = _count("settle_frames", settle_frames, low=0)
+        self.settle_tolerance_m = _number("settle_tolerance_m", settle_tolerance_m, **pos)
         if not isinstance(reverse_on_slip, (bool, np.bool_)):
             raise TypeError(f"reverse_on_slip must be a bool, got {reverse_on_slip!r}")
         self.reverse_on_slip = bool(reverse_on_slip)
@@ -290,7 +294,7 @@ class PaperController:
         self._detectors: list[ChangeDetector] = []
         self._touched = [False] * n
         self._segment_start: np.ndarray | None = None
-        self._settle_left = 0
+        self._settle_waited, self._still_frames, self._last_width = 0, 0, None
         self._tighten_left = 0
 
     @property
@@ -364,9 +368,10 @@ class PaperController:
             raise ValueError(
                 f"PaperController drives one env; got a batch of {first.shape[0]}"
             )
+        keys = (*needed, _TARGET_KEY) if _TARGET_KEY in observation else needed
         obs = {
             k: np.asarray(observation[k])[0] if batched else np.asarray(observation[k])
-            for k in needed
+            for k in keys
         }
         return obs, batched
 
@@ -379,7 +384,7 @@ class PaperController:
         if new in (ControllerState.REFERENCE, ControllerState.REFERENCE_HOLD):
             self._buffers = [[] for _ in self.sensor_keys]
         if new is ControllerState.REFERENCE_HOLD:
-            self._settle_left = self.settle_frames
+            self._settle_waited, self._still_frames, self._last_width = 0, 0, None
         elif new is ControllerState.TIGHTEN:
             self._tighten_left = self._tighten_steps
 
@@ -452,12 +457,35 @@ class PaperController:
             self.touch_width_m = float(np.asarray(obs[_WIDTH_KEY]).reshape(-1)[0])
             self.touch_time_s = self.step_index * self.control_dt
             self._goto(ControllerState.REFERENCE_HOLD, this_frame=False)
-            return self._hold()
+            return self._grip(self._stop_action(obs))
         return self._grip(self._close_action)
 
+    def _stop_action(self, obs: Mapping[str, Any]) -> float:
+        """Stop the fingers where they are, as the Franka gripper's stop() does: the width target jumps back to
+        the measured width (no-op when the env does not report its target)."""
+        if _TARGET_KEY not in obs:
+            return 0.0
+        width = float(np.asarray(obs[_WIDTH_KEY]).reshape(-1)[0])
+        target = float(np.asarray(obs[_TARGET_KEY]).reshape(-1)[0])
+        return float(np.clip((width - target) / self.max_width_step_m, -1.0, 1.0))
+
+    def _still(self, obs: Mapping[str, Any]) -> bool:
+        """True once the measured width has changed by at most settle_tolerance_m over settle_frames frames.
+
+        The Franka gripper's move() blocks until the fingers stop; a simulated gripper still pressing into the
+        gel would change the holding reference while it is taken (at most MAX_SETTLE_FRAMES frames of waiting).
+        """
+        if self.settle_frames == 0 or self._settle_waited >= MAX_SETTLE_FRAMES:
+            return True
+        width = float(np.asarray(obs[_WIDTH_KEY]).reshape(-1)[0])
+        moved = self._last_width is None or abs(width - self._last_width) > self.settle_tolerance_m
+        self._still_frames = 0 if moved else self._still_frames + 1
+        self._last_width = width
+        self._settle_waited += 1
+        return self._still_frames >= self.settle_frames
+
     def _reference_hold(self, obs: Mapping[str, Any]) -> np.ndarray:
-        if self._settle_left > 0:
-            self._settle_left -= 1
+        if not self._still(obs):
             return self._hold()
         refs = self._collect_reference(obs)
         if refs is not None:

@@ -19,6 +19,8 @@ from vt_gym.sim.objects_base import GripState, ObjectStatus
 HELD_FORCE_N = 0.05  # a finger "holds" when its normal force exceeds this; well below any grip the tasks need
 SATURATION = 0.98  # a holding constraint at 98 % of its force cap is sliding
 DROP_DISTANCE_M = 0.02  # fallen this far below its highest point while not held: dropped
+HULL_MARGIN_M = 1e-4  # collision margin of convex-hull objects (PyBullet's default 1 mm lies outside the hull)
+MAX_COMPOUND_SHAPES = 16  # PyBullet's limit of shapes in one compound collision shape
 MAX_OBJECT_SPEED_M_S = 20.0  # nothing in these tasks moves faster than a dropped object (~1.5 m/s): blow-up
 
 
@@ -88,24 +90,26 @@ def _xy(name: str, value: object) -> tuple[float, float]:
     return (x, y)
 
 
-def _box(half: tuple[float, float, float], centre: tuple[float, float, float]) -> dict:
-    return {"half": half, "centre": centre}
+def _box(half: tuple[float, float, float], centre: tuple[float, float, float], yaw: float = 0.0) -> dict:
+    return {"half": half, "centre": centre, "orn": (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))}
 
 
 def _compound(client: BulletClient, boxes: list[dict], rgba: tuple[float, ...]) -> tuple[int, int]:
     n = len(boxes)
+    if n > MAX_COMPOUND_SHAPES:
+        raise ValueError(f"a compound shape holds at most {MAX_COMPOUND_SHAPES} boxes in PyBullet, got {n}")
     col = client.createCollisionShapeArray(
         shapeTypes=[pybullet.GEOM_BOX] * n,
         halfExtents=[b["half"] for b in boxes],
         collisionFramePositions=[b["centre"] for b in boxes],
+        collisionFrameOrientations=[b["orn"] for b in boxes],
     )
-    # PyBullet 3.2.7 crashes on rgbaColors for more than 16 shapes; colour large compounds after creation.
-    colours = {"rgbaColors": [rgba] * n} if n <= 16 else {}
     vis = client.createVisualShapeArray(
         shapeTypes=[pybullet.GEOM_BOX] * n,
         halfExtents=[b["half"] for b in boxes],
         visualFramePositions=[b["centre"] for b in boxes],
-        **colours,
+        visualFrameOrientations=[b["orn"] for b in boxes],
+        rgbaColors=[rgba] * n,
     )
     return col, vis
 
@@ -172,24 +176,27 @@ class Connector(_RigidObject):
                 for side in (-1.0, 1.0):
                     yc = side * (core_half_w + p.ridge_height_m / 2)
                     ridges.append(_box((p.depth_m / 2, p.ridge_height_m / 2, p.ridge_pitch_m / 4), (0.0, yc, z)))
-            ridge_col, ridge_vis = _compound(client, ridges, (0.6, 0.45, 0.05, 1.0))
+            # PyBullet keeps at most 16 shapes per compound (and drops the rest silently): 16 ridges per link.
+            chunks = [ridges[i : i + MAX_COMPOUND_SHAPES] for i in range(0, len(ridges), MAX_COMPOUND_SHAPES)]
+            shapes = [_compound(client, chunk, (0.6, 0.45, 0.05, 1.0)) for chunk in chunks]
+            n = len(shapes)
             links = {
-                "linkMasses": [1e-4],
-                "linkCollisionShapeIndices": [ridge_col],
-                "linkVisualShapeIndices": [ridge_vis],
-                "linkPositions": [[0, 0, 0]],
-                "linkOrientations": [[0, 0, 0, 1]],
-                "linkInertialFramePositions": [[0, 0, 0]],
-                "linkInertialFrameOrientations": [[0, 0, 0, 1]],
-                "linkParentIndices": [0],
-                "linkJointTypes": [pybullet.JOINT_FIXED],
-                "linkJointAxis": [[0, 0, 1]],
+                "linkMasses": [1e-4] * n,
+                "linkCollisionShapeIndices": [col for col, _ in shapes],
+                "linkVisualShapeIndices": [vis for _, vis in shapes],
+                "linkPositions": [[0, 0, 0]] * n,
+                "linkOrientations": [[0, 0, 0, 1]] * n,
+                "linkInertialFramePositions": [[0, 0, 0]] * n,
+                "linkInertialFrameOrientations": [[0, 0, 0, 1]] * n,
+                "linkParentIndices": [0] * n,
+                "linkJointTypes": [pybullet.JOINT_FIXED] * n,
+                "linkJointAxis": [[0, 0, 1]] * n,
             }
             # The ridges are the surface the gel sees (the DIGIT rays hit them) but they take no contact forces:
             # box ridges would hook into the box gel and hold the plug by interlock instead of by friction.
-            self.tactile_only_links = [0]
+            self.tactile_only_links = list(range(n))
         self.body_id = client.createMultiBody(p.mass_kg, core_col, core_vis, basePosition=[x, y, centre_z], **links)
-        client.changeDynamics(self.body_id, -1, lateralFriction=p.friction, spinningFriction=0.001)
+        client.changeDynamics(self.body_id, -1, lateralFriction=p.friction, spinningFriction=p.friction)
         client.setCollisionFilterPair(self.body_id, self.socket_id, -1, -1, 0)
         # Parent = plug, child = world (the socket is static): the child pivot is then a world position.
         self._hold_cid = client.createConstraint(
@@ -317,26 +324,27 @@ class Egg(_LiftedObject):
         verts, tris = _ellipsoid_mesh(p.equator_radius_m, p.half_length_m)
         col = client.createCollisionShape(pybullet.GEOM_MESH, vertices=verts)
         vis = client.createVisualShape(pybullet.GEOM_MESH, vertices=verts, indices=tris, rgbaColor=[0.95, 0.9, 0.8, 1])
-        # Egg cup: a ring of 12 small blocks around the egg's lower end keeps it upright.
-        ring_r, ring_h = 0.7 * p.equator_radius_m, 0.012
-        boxes = []
-        for k in range(12):
-            ang = 2 * math.pi * k / 12
-            boxes.append(
-                _box(
-                    (0.004, 0.006, ring_h / 2),
-                    (ring_r * math.cos(ang) * 1.35, ring_r * math.sin(ang) * 1.35, ring_h / 2),
-                )
-            )
+        # Egg cup: a ring of 12 blocks, each turned to face the centre, holds the egg upright by its lower end.
+        ring_r, ring_h, half_t = 0.7 * p.equator_radius_m, 0.012, 0.002
+        boxes = [
+            _box((half_t, 0.006, ring_h / 2), (ring_r * math.cos(a), ring_r * math.sin(a), ring_h / 2), yaw=a)
+            for a in (2 * math.pi * k / 12 for k in range(12))
+        ]
         cup_col, cup_vis = _compound(client, boxes, (0.3, 0.5, 0.8, 1.0))
         self.cup_id = client.createMultiBody(0.0, cup_col, cup_vis, basePosition=[x, y, 0.0])
         # Rest height: where the ellipsoid meets the ring's inner top edge.
-        inner = ring_r * 1.35 - 0.004
+        inner = ring_r - half_t
         z_contact = p.half_length_m * math.sqrt(max(0.0, 1 - (inner / p.equator_radius_m) ** 2))
         centre_z = ring_h + z_contact
         self.body_id = client.createMultiBody(p.mass_kg, col, vis, basePosition=[x, y, centre_z])
-        client.changeDynamics(self.body_id, -1, lateralFriction=p.friction, spinningFriction=0.001, rollingFriction=0.0)
-        client.changeDynamics(self.cup_id, -1, lateralFriction=0.5)
+        # PyBullet pads convex hulls with a 1 mm margin outside the surface: contact forces would start before the
+        # surface (which the DIGIT sees) touches the gel. 0.1 mm keeps the hull collision robust and honest.
+        client.changeDynamics(
+            self.body_id, -1, lateralFriction=p.friction, spinningFriction=p.friction, rollingFriction=0.0,
+            collisionMargin=HULL_MARGIN_M,
+        )
+        # A glazed cup: low friction lets the egg centre itself between the fingers as they close.
+        client.changeDynamics(self.cup_id, -1, lateralFriction=0.1)
         self._start(client)
 
 
@@ -378,7 +386,7 @@ class Glass(_LiftedObject):
             pybullet.GEOM_CYLINDER, radius=p.radius_m, length=p.height_m, rgbaColor=[0.7, 0.85, 1.0, 0.8]
         )
         self.body_id = client.createMultiBody(p.mass_kg, col, vis, basePosition=[x, y, p.height_m / 2])
-        client.changeDynamics(self.body_id, -1, lateralFriction=p.friction, spinningFriction=0.001)
+        client.changeDynamics(self.body_id, -1, lateralFriction=p.friction, spinningFriction=p.friction)
         self._start(client)
 
     def grasp_point(self) -> np.ndarray:

@@ -27,6 +27,10 @@ ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
 SIDES = ("left", "right")
 # Gripper pointing straight down: hand +z along world -z (rotation of pi about world x).
+# Torsional friction of the gel's contact patch, (2/3) a per unit of the object's friction coefficient for a patch of
+# radius a ~ 7.5 mm; PyBullet multiplies it with the object's spinning friction, which objects set to their own
+# lateral friction coefficient, giving mu * 0.005 m: the grasp resists pivoting as a finite soft patch does.
+GEL_SPINNING_FRICTION_M = 0.005
 DOWNWARD_ORIENTATION = (1.0, 0.0, 0.0, 0.0)
 # Joint configuration close to the pre-grasp poses; seeds IK and its null space (panda-gym uses a similar one).
 REST_POSE = (0.0, 0.35, 0.0, -2.2, 0.0, 2.55, 0.785)
@@ -132,7 +136,7 @@ class PandaDigit:
                 contactStiffness=p.gel_contact_stiffness_n_m,
                 contactDamping=p.gel_contact_damping_n_s_m,
                 lateralFriction=p.gel_friction,
-                spinningFriction=0.001,
+                spinningFriction=GEL_SPINNING_FRICTION_M,
                 rollingFriction=0.0,
                 frictionAnchor=1,
             )

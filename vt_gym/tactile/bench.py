@@ -1,0 +1,155 @@
+"""Frames per second of one DigitSensor on a real PyBullet scene: a sphere pressed into a gel pad.
+
+Three objects of the same size are measured, because they take different geometry paths: a primitive sphere
+(exact NumPy ray/primitive intersection), the same sphere as a convex mesh (its hull's faces rasterised in NumPy,
+like the egg) and as a concave triangle mesh (PyBullet ``rayTestBatch``, what a mesh connector costs).
+"contact" frames have the sphere pressed 1 mm into the gel and sliding on a small circle (the imprint moves every
+frame); "no contact" frames have it hovering 0.2 mm above the gel, inside the sensing volume, so the candidate
+search and geometry still run. The finger is like the robot's: a 3 mm pad with the housing behind it. One thread
+(OpenCV threads set to 1, ``numThreads=1`` for the rays); ``fps`` is wall clock, ``cpu_fps`` is per CPU second of
+this process (the number that matters on a busy machine).
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+
+import cv2
+import numpy as np
+import pybullet
+from pybullet_utils.bullet_client import BulletClient
+
+from vt_gym.tactile.sensor import DigitSensor
+
+SPHERE_RADIUS_M = 0.01
+PRESS_DEPTH_M = 0.001
+HOVER_M = 0.0002
+SLIDE_RADIUS_M = 0.002
+
+
+def _icosphere(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unit icosphere vertices and outward-wound triangles."""
+    t = (1.0 + 5.0**0.5) / 2.0
+    verts = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t), (0, -1, -t), (0, 1, -t),
+             (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)]
+    faces = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4), (11, 10, 2),
+             (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8), (3, 8, 9), (4, 9, 5), (2, 4, 11),
+             (6, 2, 10), (8, 6, 7), (9, 8, 1)]
+    v = [np.array(p, float) / np.linalg.norm(p) for p in verts]
+    cache: dict[tuple[int, int], int] = {}
+
+    def mid(a: int, b: int) -> int:
+        key = (min(a, b), max(a, b))
+        if key not in cache:
+            m = v[a] + v[b]
+            v.append(m / np.linalg.norm(m))
+            cache[key] = len(v) - 1
+        return cache[key]
+
+    for _ in range(subdivisions):
+        new = []
+        for a, b, c in faces:
+            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
+            new += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
+        faces = new
+    return np.array(v), np.array(faces)
+
+
+OBJECTS = ("sphere", "hull_sphere", "mesh_sphere")
+
+
+def _scene(obj: str) -> tuple[BulletClient, int, int]:
+    """A fixed finger (base frame = gel frame, +z up) and a kinematic sphere; returns (client, gel, sphere)."""
+    client = BulletClient(connection_mode=pybullet.DIRECT)
+    # Like the robot's finger: a 3 mm pad behind the gel surface and the DIGIT housing behind it, one body.
+    pad = client.createCollisionShapeArray(
+        [pybullet.GEOM_BOX, pybullet.GEOM_BOX], halfExtents=[[0.012, 0.009, 0.0015], [0.011, 0.013, 0.009]],
+        collisionFramePositions=[[0, 0, -0.0015], [0, 0, -0.012]])
+    gel = client.createMultiBody(0.0, pad)
+    client.changeDynamics(gel, -1, contactStiffness=3000.0, contactDamping=30.0)
+    v, f = _icosphere(3)
+    if obj == "mesh_sphere":
+        shape = client.createCollisionShape(pybullet.GEOM_MESH, vertices=(v * SPHERE_RADIUS_M).tolist(),
+                                            indices=f.ravel().tolist(), flags=pybullet.GEOM_FORCE_CONCAVE_TRIMESH)
+    elif obj == "hull_sphere":
+        shape = client.createCollisionShape(pybullet.GEOM_MESH, vertices=(v * SPHERE_RADIUS_M).tolist())
+    else:
+        shape = client.createCollisionShape(pybullet.GEOM_SPHERE, radius=SPHERE_RADIUS_M)
+    sphere = client.createMultiBody(0.0, shape, basePosition=[0, 0, 0.05])
+    return client, gel, sphere
+
+
+def _measure(sensor: DigitSensor, client: BulletClient, sphere: int, z: float, seconds: float) -> dict[str, float]:
+    n, contact, rays = 0, 0, 0
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    while True:
+        a = 0.05 * n
+        client.resetBasePositionAndOrientation(
+            sphere, [SLIDE_RADIUS_M * np.cos(a), SLIDE_RADIUS_M * np.sin(a), z], [0, 0, 0, 1])
+        frame = sensor.render()
+        n += 1
+        contact += frame.contact
+        rays += sensor.geometry.rays_last_frame
+        wall = time.perf_counter() - wall0
+        if wall >= seconds and n >= 20:
+            break
+    cpu = time.process_time() - cpu0
+    return {"fps": n / wall, "cpu_fps": n / max(cpu, 1e-9), "frames": n, "contact_ratio": contact / n,
+            "rays": rays / n}
+
+
+def run_tactile_bench(sizes: tuple[tuple[int, int], ...] = ((320, 240), (640, 480), (160, 120)),
+                      seconds: float = 3.0, objects: tuple[str, ...] = OBJECTS) -> list[dict]:
+    """Contact and no-contact fps per image size and object; ``seconds`` is the budget per size."""
+    cv2.setNumThreads(1)
+    rows = []
+    for width, height in sizes:
+        for obj in objects:
+            if obj not in OBJECTS:
+                raise ValueError(f"objects must be among {OBJECTS}, got {obj!r}")
+            client, gel, sphere = _scene(obj)
+            try:
+                sensor = DigitSensor(client, gel, width=width, height=height, seed=0)
+                each = seconds / (2 * len(objects))
+                _measure(sensor, client, sphere, SPHERE_RADIUS_M - PRESS_DEPTH_M, min(0.1, each))  # warm-up
+                on = _measure(sensor, client, sphere, SPHERE_RADIUS_M - PRESS_DEPTH_M, each)
+                off = _measure(sensor, client, sphere, SPHERE_RADIUS_M + HOVER_M, each)
+            finally:
+                client.disconnect()
+            rows.append({
+                "width": width, "height": height, "object": obj,
+                "contact_fps": on["fps"], "contact_cpu_fps": on["cpu_fps"], "contact_ms": 1e3 / on["fps"],
+                "no_contact_fps": off["fps"], "no_contact_cpu_fps": off["cpu_fps"],
+                "rays_per_contact_frame": on["rays"], "contact_ratio": on["contact_ratio"],
+                "no_contact_ratio": off["contact_ratio"], "frames": on["frames"] + off["frames"],
+                "machine": _machine(),
+            })
+    return rows
+
+
+def _machine() -> str:
+    return " ".join(x for x in (platform.machine(), platform.processor(), f"{os.cpu_count()} cpu") if x)
+
+
+def format_bench(rows: list[dict]) -> str:
+    """A Markdown table of the bench rows."""
+    head = ("| size | object | contact fps (cpu fps) | ms/frame | no-contact fps (cpu fps) | rays/frame |\n"
+            "|---|---|---|---|---|---|")
+    lines = [head]
+    for r in rows:
+        lines.append(
+            f"| {r['width']}x{r['height']} | {r['object']} | {r['contact_fps']:.0f} ({r['contact_cpu_fps']:.0f}) "
+            f"| {r['contact_ms']:.2f} | {r['no_contact_fps']:.0f} ({r['no_contact_cpu_fps']:.0f}) "
+            f"| {r['rays_per_contact_frame']:.0f} |"
+        )
+    if rows:
+        lines.append(f"\nOne sensor, one thread; sphere r = {SPHERE_RADIUS_M * 1e3:.0f} mm pressed "
+                     f"{PRESS_DEPTH_M * 1e3:.0f} mm (contact) or {HOVER_M * 1e3:.1f} mm above (no contact); "
+                     f"machine: {rows[0]['machine']}.")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(format_bench(run_tactile_bench()))

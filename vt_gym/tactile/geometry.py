@@ -1,0 +1,760 @@
+"""Contact geometry: which bodies press into the gel, and how deep (metres), on the fine sample grid.
+
+This is the only tactile module that talks to PyBullet. It finds the touching bodies by itself (broadphase query
+``getOverlappingObjects`` on the sensing volume, no per-object registration) and measures the indentation along
+the gel normal: an object surface point at gel height z < 0 indents the gel by -z, clipped to the gel thickness.
+The gel pad behind z = 0 is a rigid box with soft contact, so rigid objects really interpenetrate it by 0.1-2 mm.
+
+* Rigid links whose collision shapes are all primitives (sphere, box, capsule, cylinder, and compounds of them,
+  e.g. a connector made of ridges): exact ray/primitive intersection in NumPy, on every fine sample of the
+  region where the shape is below the gel plane; samples on edges and rims are supersampled (box filter) so that
+  an edge lands where it is, not on the nearest sample. Exact and much cheaper than ``rayTestBatch``, whose
+  convex-cast intersection with a sphere is up to ~60 um off at 1 mm depth and reports a hit at the ray start
+  when that start is within about a millimetre of a surface.
+* Links whose only shape is a convex mesh (PyBullet collides with its hull, e.g. the egg): the hull is computed
+  once from ``getMeshData`` and its faces that face the gel and reach below z = 0 are rasterised in NumPy (exact
+  for the hull; Bullet's rays on a hull are both slow and wrong near the start, see above).
+* Everything else (concave triangle meshes, compounds with meshes, planes, heightfields): ``rayTestBatch`` along
+  +z from inside the gel (z = -thickness), first on a coarse grid over the link's AABB, then on the fine grid
+  only around the coarse hits (point samples: an edge is placed to within half a sample pitch). Hits on the
+  sensor's own body are skipped by restarting the ray past them; a restart behind the gel surface (pad,
+  housing) is remembered per sample.
+* FEM soft bodies (rays do not hit them in PyBullet): their simulation-mesh nodes near or beyond the gel plane are
+  splatted onto the fine grid, height = ``collision_margin - z`` (PyBullet keeps soft nodes about one collision
+  margin off a rigid surface, so their geometric penetration is near zero).
+
+A body may carry PyBullet user data ``"young_modulus_pa"``; its imprint is then scaled by E / (E + E_gel) (series
+springs: a body softer than the gel deforms itself instead of the gel). Without it the body counts as rigid.
+The sensor reads the broadphase as left by the last ``stepSimulation``/reset; the optics then smooth the patch
+(gel elasticity) and upsample it to image pixels.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet
+from pybullet_utils.bullet_client import BulletClient
+
+from vt_gym.tactile.config import DigitConfig, ImageGrid
+
+_SOFT_BODY_TYPE = 3  # getDynamicsInfo(...)[10]: 1 rigid body, 2 multibody, 3 soft body
+_MAX_RAYS_PER_BATCH = 16000  # PyBullet caps one rayTestBatch at 16384 rays
+# How far past an own-body hit a ray restarts, per retry. Bullet's ray/convex test reports a hit at the ray start
+# when the ray starts inside a box less than about a millimetre from its back face (the gel pad may be thin).
+_RECAST_STEPS_M = (1e-4, 3e-4, 1e-3, 3e-3)
+_SPHERE, _BOX = pybullet.GEOM_SPHERE, pybullet.GEOM_BOX
+_CAPSULE, _CYLINDER = pybullet.GEOM_CAPSULE, pybullet.GEOM_CYLINDER
+_MESH = pybullet.GEOM_MESH
+_LINK_KEY = 1 << 20  # (body, link) -> body * _LINK_KEY + link + 1
+_HULL = -1  # our own kind: a convex mesh's hull
+_EPS = 1e-12
+# 12 edges of a box whose 8 corners are numbered by their sign bits (x: 4, y: 2, z: 1)
+_BOX_EDGES = np.array([(a, a | bit) for bit in (1, 2, 4) for a in range(8) if not a & bit])
+_SIGNS = np.array([[1 if a & 4 else -1, 1 if a & 2 else -1, 1 if a & 1 else -1] for a in range(8)], dtype=float)
+
+Part = tuple[int, int, np.ndarray]  # (i0, j0, depth grid) on the fine sample grid
+
+
+@dataclass(frozen=True)
+class ContactPatch:
+    """Raw (unsmoothed) indentation (m) on fine samples ``[i0:i0+h, j0:j0+w]`` of the grid, zero-padded for blur."""
+
+    depth: np.ndarray
+    i0: int
+    j0: int
+    bodies: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class _Shape:
+    """A primitive collision shape (or a convex mesh's hull) in its link's inertial (centre-of-mass) frame."""
+
+    kind: int
+    half: np.ndarray  # box: half extents; capsule/cylinder: (radius, radius, half length); sphere: (r, r, r)
+    radius: float
+    pos: np.ndarray
+    rot: np.ndarray
+    verts: np.ndarray | None = None  # convex hull: vertices (V, 3) and outward triangles (F, 3)
+    faces: np.ndarray | None = None
+
+
+@dataclass
+class _BodyInfo:
+    key: tuple[bytes, ...]
+    soft: bool
+    scale: float  # E / (E + E_gel), 1 for rigid
+    margin_m: float  # soft bodies only
+    splat_radius_m: float  # soft bodies only; 0 until first seen with nodes
+    shapes: dict[int, list[_Shape] | None]  # per link: primitives, or None = needs rays
+
+
+class GelGeometry:
+    """Indentation of the gel of link ``link`` of ``body`` (gel frame = that link's frame, see the module doc)."""
+
+    def __init__(self, client: BulletClient, body: int, link: int, width: int, height: int, config: DigitConfig):
+        self.client = client
+        self.body = int(body)
+        self.link = int(link)
+        self.width = int(width)
+        self.height = int(height)
+        self.config = cfg = config
+        self.grid = grid = ImageGrid.build(self.width, self.height, cfg)
+        self.k = int(cfg.coarse_factor)
+        self.xs = grid.xs_m
+        self.ys = grid.ys_m
+        self.z_from = -1.02 * cfg.gel_thickness_m
+        sigma_samples = cfg.gel_smoothing_sigma_m / min(grid.step_u * grid.px_x_m, grid.step_v * grid.px_y_m)
+        self.pad = math.ceil(3.0 * sigma_samples) + 1
+        self.pitch_x_m = grid.step_u * grid.px_x_m  # fine sample pitch
+        self.pitch_y_m = grid.step_v * grid.px_y_m
+        self._bin_m = min(self.pitch_x_m, self.pitch_y_m)
+        hx, hy = cfg.sensing_width_m / 2, cfg.sensing_height_m / 2
+        self._local_corners = np.array(
+            [[sx * hx, sy * hy, z] for sx in (-1, 1) for sy in (-1, 1) for z in (self.z_from, cfg.probe_margin_m)]
+        )
+        self._info: dict[int, _BodyInfo] = {}
+        self._start_z = np.full((len(self.ys), len(self.xs)), self.z_from)  # ray start per fine sample, learned
+        self._max_start_z = -0.5 * cfg.gel_thickness_m  # a learned start never leaves less than half the gel
+        self.rays_last_frame = 0
+
+    # ------------------------------------------------------------------------------------------------ frames
+    def pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """World origin (3,) and rotation (3, 3) of the gel frame (columns = gel x, y, z axes)."""
+        c = self.client
+        if self.link < 0:
+            pos, orn = c.getBasePositionAndOrientation(self.body)
+        else:
+            state = c.getLinkState(self.body, self.link, computeForwardKinematics=True)
+            pos, orn = state[4], state[5]
+        return np.asarray(pos, dtype=float), _rotation(c, orn)
+
+    def clear_cache(self) -> None:
+        """Forget per-body data (call after resetSimulation if body ids are reused)."""
+        self._info.clear()
+
+    # ------------------------------------------------------------------------------------------------ main
+    def compute(self) -> ContactPatch | None:
+        """Indentation patch of everything touching the gel now, or None when nothing indents it."""
+        self.rays_last_frame = 0
+        origin, rot = self.pose()
+        if not (np.all(np.isfinite(origin)) and np.all(np.isfinite(rot))):
+            return None  # an exploded simulation: no contact rather than garbage (the env flags instability)
+        world_corners = origin + self._local_corners @ rot.T
+        hits = self.client.getOverlappingObjects(world_corners.min(0).tolist(), world_corners.max(0).tolist())
+        if not hits:
+            return None
+        ray_links: dict[int, list[int]] = {}
+        analytic: list[tuple[int, int]] = []  # (body, link) measured exactly: rays must not count them again
+        soft: list[int] = []
+        parts: list[Part] = []
+        bodies: list[int] = []
+        for body, link in hits:
+            if body == self.body:
+                continue
+            info = self._body_info(body)
+            if info.soft:
+                if body not in soft:
+                    soft.append(body)
+                continue
+            shapes = self._shapes(info, body, link)
+            if shapes is None:
+                ray_links.setdefault(body, []).append(link)
+                continue
+            analytic.append((body, link))
+            part = self._primitive_depth(origin, rot, body, link, shapes, info.scale)
+            if part is not None:
+                parts.append(part)
+                if body not in bodies:
+                    bodies.append(body)
+        if ray_links:
+            ignore = (np.array([b * _LINK_KEY + link + 1 for b, link in analytic], dtype=np.int64),
+                      np.array(soft, dtype=np.int64))
+            got = self._ray_depth(origin, rot, ray_links, ignore)
+            if got is not None:
+                parts.append(got[0])
+                bodies.extend(b for b in got[1] if b not in bodies)
+        for body in soft:
+            part_s = self._soft_depth(origin, rot, body)
+            if part_s is not None:
+                parts.append(part_s)
+                bodies.append(body)
+        if not parts:
+            return None
+        return self._merge(parts, tuple(bodies))
+
+    # ------------------------------------------------------------------------------------------------ primitives
+    def _primitive_depth(
+        self, origin: np.ndarray, rot: np.ndarray, body: int, link: int, shapes: list[_Shape], scale: float
+    ) -> Part | None:
+        """Exact indentation of one link made of primitives, on the fine samples where it is below z = 0."""
+        c = self.client
+        if link < 0:
+            pos, orn = c.getBasePositionAndOrientation(body)
+        else:
+            pos, orn = c.getLinkState(body, link, computeForwardKinematics=True)[:2]
+        com_rot = _rotation(c, orn)
+        com_pos = np.asarray(pos, dtype=float)
+        if not (np.all(np.isfinite(com_pos)) and np.all(np.isfinite(com_rot))):
+            return None
+        placed = []
+        lo = np.array([np.inf, np.inf])
+        hi = -lo
+        for s in shapes:
+            centre = rot.T @ (com_pos + com_rot @ s.pos - origin)
+            srot = rot.T @ com_rot @ s.rot  # shape axes in the gel frame (columns)
+            extra = None
+            if s.kind == _HULL:
+                extra = _lower_faces(s, centre, srot)
+                window = None if extra is None else (extra[3].min(0), extra[3].max(0))
+            else:
+                window = _below_plane_window(s, centre, srot)
+            if window is None:
+                continue
+            placed.append((s, centre, srot, extra))
+            lo = np.minimum(lo, window[0])
+            hi = np.maximum(hi, window[1])
+        if not placed:
+            return None
+        cfg = self.config
+        lo = np.maximum(lo, (-cfg.sensing_width_m / 2, -cfg.sensing_height_m / 2))
+        hi = np.minimum(hi, (cfg.sensing_width_m / 2, cfg.sensing_height_m / 2))
+        # One sample more on each side: a cell whose centre is outside the region may still be partly covered.
+        j0 = max(0, int(np.searchsorted(self.xs, lo[0])) - 1)
+        j1 = min(len(self.xs), int(np.searchsorted(self.xs, hi[0], side="right")) + 1)
+        i0 = max(0, int(np.searchsorted(self.ys, lo[1])) - 1)
+        i1 = min(len(self.ys), int(np.searchsorted(self.ys, hi[1], side="right")) + 1)
+        if j1 <= j0 or i1 <= i0:
+            return None
+        depth = self._primitives_at(placed, self.xs[j0:j1][None, :], self.ys[i0:i1][:, None])
+        if not depth.any():
+            return None
+        # Edges and rims (large second difference): replace the point sample by the cell average of sub x sub
+        # sub-samples, so that an edge between two samples still lands at its true position after the blur.
+        sub = int(cfg.supersample)
+        if sub > 1:
+            fi, fj = np.nonzero(_second_difference(depth) > cfg.supersample_threshold_m)
+            if fi.size:
+                offs = (np.arange(sub) - (sub - 1) / 2.0) / sub
+                sx = self.xs[j0 + fj][:, None, None] + offs[None, None, :] * self.pitch_x_m
+                sy = self.ys[i0 + fi][:, None, None] + offs[None, :, None] * self.pitch_y_m
+                depth[fi, fj] = self._primitives_at(placed, sx, sy).mean(axis=(1, 2))
+        if scale != 1.0:
+            depth *= scale
+        return i0, j0, depth.astype(np.float32)
+
+    def _primitives_at(self, placed: list, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
+        """Indentation (m, unscaled) of placed primitives at gel points (gx, gy) (broadcast)."""
+        z = np.full(np.broadcast(gx, gy).shape, np.inf)
+        for s, centre, srot, extra in placed:
+            if extra is not None:
+                np.minimum(z, _hull_entry_height(extra, gx, gy, self._bin_m), out=z)
+            else:
+                np.minimum(z, _entry_height(s, centre, srot, gx, gy, self.z_from), out=z)
+        return np.clip(-z, 0.0, self.config.gel_thickness_m)
+
+    # ------------------------------------------------------------------------------------------------ rays
+    def _ray_depth(
+        self, origin: np.ndarray, rot: np.ndarray, links: dict[int, list[int]], ignore: tuple[np.ndarray, np.ndarray]
+    ) -> tuple[Part, list[int]] | None:
+        """Indentation of mesh (and other non-primitive) links with rayTestBatch: coarse grid, then fine."""
+        cfg, k = self.config, self.k
+        hx, hy = cfg.sensing_width_m / 2, cfg.sensing_height_m / 2
+        lo = np.array([np.inf, np.inf])
+        hi = -lo
+        for body, body_links in links.items():
+            for link in body_links:
+                amin, amax = self.client.getAABB(body, link)
+                corners = np.asarray(amin) + _SIGNS.clip(0, 1) * (np.asarray(amax) - np.asarray(amin))
+                local = (corners - origin) @ rot
+                lmin, lmax = local.min(0), local.max(0)
+                if lmin[2] > cfg.probe_margin_m or lmax[2] < self.z_from:
+                    continue
+                lo = np.minimum(lo, lmin[:2])
+                hi = np.maximum(hi, lmax[:2])
+        if not np.all(np.isfinite(lo)):
+            return None
+        lo = np.maximum(lo, (-hx, -hy))
+        hi = np.minimum(hi, (hx, hy))
+        if np.any(lo > hi):
+            return None
+        # Coarse samples are the fine samples whose indices are multiples of k.
+        j0, j1 = _index_range(self.xs, lo[0], hi[0], k)
+        i0, i1 = _index_range(self.ys, lo[1], hi[1], k)
+        ci = np.arange(i0, i1 + 1, k)
+        cj = np.arange(j0, j1 + 1, k)
+        gi, gj = np.meshgrid(ci, cj, indexing="ij")
+        ids_c, z_c = self._cast(origin, rot, gi.ravel(), gj.ravel(), cfg.probe_margin_m, ignore)
+        ids_c, z_c = ids_c.reshape(gi.shape), z_c.reshape(gi.shape)
+        near = ids_c >= 0
+        if not near.any():
+            return None
+        # Fine rays in the cells of near coarse samples, and one cell around coarse samples in contact (a sharp
+        # edge may end anywhere before the next coarse sample).
+        region = near | _dilate(near & (z_c < 0.0))
+        rr = np.flatnonzero(region.any(1))
+        cc = np.flatnonzero(region.any(0))
+        half = k // 2
+        fi = np.arange(max(0, int(ci[rr[0]]) - half), min(len(self.ys) - 1, int(ci[rr[-1]]) + half) + 1)
+        fj = np.arange(max(0, int(cj[cc[0]]) - half), min(len(self.xs) - 1, int(cj[cc[-1]]) + half) + 1)
+        map_i = np.clip(np.rint(fi / k).astype(int) - i0 // k, 0, len(ci) - 1)  # nearest coarse sample
+        map_j = np.clip(np.rint(fj / k).astype(int) - j0 // k, 0, len(cj) - 1)
+        mask = region[map_i][:, map_j]
+        ids_f = np.full(mask.shape, -1, dtype=np.int64)
+        z_f = np.full(mask.shape, np.inf)
+        # Coarse samples are fine samples too: reuse their result.
+        sub_i = np.flatnonzero((fi % k == 0) & (fi >= i0) & (fi <= i1))
+        sub_j = np.flatnonzero((fj % k == 0) & (fj >= j0) & (fj <= j1))
+        sel_c = np.ix_((fi[sub_i] - i0) // k, (fj[sub_j] - j0) // k)
+        ids_f[np.ix_(sub_i, sub_j)] = ids_c[sel_c]
+        z_f[np.ix_(sub_i, sub_j)] = z_c[sel_c]
+        mask[np.ix_(sub_i, sub_j)] = False
+        sel = np.flatnonzero(mask.ravel())
+        if sel.size:
+            ri, rj = np.divmod(sel, mask.shape[1])
+            got_ids, got_z = self._cast(origin, rot, fi[ri], fj[rj], 0.0, ignore)
+            ids_f.ravel()[sel] = got_ids
+            z_f.ravel()[sel] = got_z
+        depth = np.clip(-z_f, 0.0, cfg.gel_thickness_m) * (ids_f >= 0)
+        touched = sorted({int(b) for b in np.unique(ids_f[depth > 0])})
+        if not touched:
+            return None
+        for body in touched:
+            scale = self._body_info(body).scale
+            if scale != 1.0:
+                depth = np.where(ids_f == body, depth * scale, depth)
+        return (int(fi[0]), int(fj[0]), depth.astype(np.float32)), touched
+
+    def _cast(
+        self,
+        origin: np.ndarray,
+        rot: np.ndarray,
+        fi: np.ndarray,
+        fj: np.ndarray,
+        z_to: float,
+        ignore: tuple[np.ndarray, np.ndarray],
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Rays at fine samples (fi, fj) from inside the gel to height z_to; hit body ids (-1: none) and heights z.
+
+        A ray whose first hit is the sensor's own body restarts past it. When that hit is behind the gel surface
+        (the pad, the housing: fixed in the gel frame) the sample remembers the restart height, so later frames
+        cast once instead of two or three times.
+        """
+        n = fi.size
+        ids = np.full(n, -1, dtype=np.int64)
+        links = np.full(n, -1, dtype=np.int64)
+        z = np.full(n, np.inf)
+        base = origin + np.outer(self.xs[fj], rot[:, 0]) + np.outer(self.ys[fi], rot[:, 1])
+        ez = rot[:, 2]
+        todo = np.arange(n)
+        z_start = self._start_z[fi, fj].copy()
+        for attempt in range(len(_RECAST_STEPS_M) + 1):
+            if todo.size == 0:
+                break
+            zs = z_start[todo]
+            fr = base[todo] + zs[:, None] * ez
+            to = base[todo] + z_to * ez
+            got_ids = np.empty(todo.size, dtype=np.int64)
+            got_links = np.empty(todo.size, dtype=np.int64)
+            frac = np.empty(todo.size)
+            for s in range(0, todo.size, _MAX_RAYS_PER_BATCH):
+                res = self.client.rayTestBatch(fr[s:s + _MAX_RAYS_PER_BATCH], to[s:s + _MAX_RAYS_PER_BATCH],
+                                               numThreads=1)
+                got_ids[s:s + len(res)] = [r[0] for r in res]
+                got_links[s:s + len(res)] = [r[1] for r in res]
+                frac[s:s + len(res)] = [r[2] for r in res]
+            self.rays_last_frame += todo.size
+            zh = zs + frac * (z_to - zs)
+            own = got_ids == self.body
+            keep = ~own
+            ids[todo[keep]] = got_ids[keep]
+            links[todo[keep]] = got_links[keep]
+            z[todo[keep]] = zh[keep]
+            if attempt == len(_RECAST_STEPS_M):
+                break
+            step = _RECAST_STEPS_M[attempt]
+            behind = own & (zh < 0.0)
+            np.maximum.at(self._start_z, (fi[todo[behind]], fj[todo[behind]]),
+                          np.minimum(zh[behind] + step, self._max_start_z))
+            z_start[todo[own]] = zh[own] + step
+            todo = todo[own & (zh + step < z_to)]
+        pairs, bodies = ignore  # links measured exactly, soft bodies (node splat): not by rays
+        if pairs.size or bodies.size:
+            skip = np.isin(ids * _LINK_KEY + links + 1, pairs) | np.isin(ids, bodies)
+            ids[skip & (ids >= 0)] = -1
+        z[ids < 0] = np.inf
+        return ids, z
+
+    # ------------------------------------------------------------------------------------------------ soft
+    def _soft_depth(self, origin: np.ndarray, rot: np.ndarray, body: int) -> Part | None:
+        """Splat the simulation-mesh nodes pressed towards/through the gel plane onto the fine grid."""
+        cfg = self.config
+        info = self._info[body]
+        _, verts = self.client.getMeshData(body, -1, flags=pybullet.MESH_DATA_SIMULATION_MESH)
+        if not verts:
+            return None
+        nodes = np.asarray(verts, dtype=float)
+        nodes = nodes[np.all(np.isfinite(nodes), axis=1)]
+        if len(nodes) == 0:
+            return None
+        if info.splat_radius_m <= 0.0:
+            info.splat_radius_m = cfg.soft_splat_radius_m or 0.6 * _median_spacing(nodes)
+        rs = info.splat_radius_m
+        local = (nodes - origin) @ rot
+        hx, hy = cfg.sensing_width_m / 2, cfg.sensing_height_m / 2
+        sel = (np.abs(local[:, 0]) <= hx + rs) & (np.abs(local[:, 1]) <= hy + rs)
+        sel &= (local[:, 2] < info.margin_m) & (local[:, 2] > self.z_from - info.margin_m)
+        if not sel.any():
+            return None
+        pts = local[sel]
+        h = np.minimum(info.margin_m - pts[:, 2], cfg.gel_thickness_m) * info.scale
+        j0 = int(np.searchsorted(self.xs, pts[:, 0].min() - rs))
+        j1 = int(np.searchsorted(self.xs, pts[:, 0].max() + rs, side="right"))
+        i0 = int(np.searchsorted(self.ys, pts[:, 1].min() - rs))
+        i1 = int(np.searchsorted(self.ys, pts[:, 1].max() + rs, side="right"))
+        if j1 <= j0 or i1 <= i0:
+            return None
+        gx = self.xs[j0:j1]
+        gy = self.ys[i0:i1]
+        depth = np.zeros((gy.size, gx.size))
+        inv_r2 = 1.0 / (rs * rs)
+        for chunk in range(0, len(pts), 64):  # paraboloid footprint per node, max-combined
+            p = pts[chunk:chunk + 64]
+            d2 = (gy[None, :, None] - p[:, 1, None, None]) ** 2 + (gx[None, None, :] - p[:, 0, None, None]) ** 2
+            foot = h[chunk:chunk + 64, None, None] * np.clip(1.0 - d2 * inv_r2, 0.0, None)
+            np.maximum(depth, foot.max(0), out=depth)
+        if not depth.any():
+            return None
+        return i0, j0, depth.astype(np.float32)
+
+    # ------------------------------------------------------------------------------------------------ helpers
+    def _body_info(self, body: int) -> _BodyInfo:
+        """Soft/rigid type and stiffness factor of a body, read once (re-read if the id now names another body)."""
+        c = self.client
+        key = tuple(c.getBodyInfo(body))
+        info = self._info.get(body)
+        if info is not None and info.key == key:
+            return info
+        soft = c.getDynamicsInfo(body, -1)[10] == _SOFT_BODY_TYPE
+        e_obj = _user_float(c, body, "young_modulus_pa")
+        scale = 1.0
+        if e_obj is not None:
+            if not e_obj > 0:
+                raise ValueError(f"body {body}: user data young_modulus_pa must be > 0 Pa, got {e_obj}")
+            scale = e_obj / (e_obj + self.config.gel_young_modulus_pa)
+        margin = _user_float(c, body, "collision_margin_m") if soft else None
+        if margin is None:
+            margin = self.config.soft_collision_margin_m
+        info = _BodyInfo(key=key, soft=soft, scale=scale, margin_m=float(margin), splat_radius_m=0.0, shapes={})
+        self._info[body] = info
+        return info
+
+    def _shapes(self, info: _BodyInfo, body: int, link: int) -> list[_Shape] | None:
+        """The link's primitive collision shapes (cached), or None if any of them needs rays.
+
+        A link whose only shape is a convex mesh becomes its hull (PyBullet gives its vertices in the link's
+        inertial frame); concave triangle meshes (no vertices from getMeshData), compounds with meshes, planes and
+        heightfields need rays.
+        """
+        if link in info.shapes:
+            return info.shapes[link]
+        shapes: list[_Shape] | None = []
+        data = self.client.getCollisionShapeData(body, link)
+        if len(data) == 1 and data[0][2] == _MESH:
+            n, verts = self.client.getMeshData(body, link)
+            hull = _convex_hull(np.asarray(verts, dtype=float)) if n >= 4 else None
+            if hull is None:
+                shapes = None
+            else:
+                v, f = hull
+                shapes = [_Shape(_HULL, np.zeros(3), 0.0, np.zeros(3), np.eye(3), verts=v, faces=f)]
+            info.shapes[link] = shapes
+            return shapes
+        for entry in data:
+            kind, dims, pos, orn = entry[2], entry[3], entry[5], entry[6]
+            if kind == _SPHERE:
+                half, radius = np.full(3, dims[0]), float(dims[0])
+            elif kind == _BOX:
+                half, radius = np.asarray(dims, dtype=float) / 2.0, 0.0
+            elif kind in (_CAPSULE, _CYLINDER):
+                half, radius = np.array([dims[1], dims[1], dims[0] / 2.0]), float(dims[1])
+            else:
+                shapes = None
+                break
+            shapes.append(_Shape(kind, half, radius, np.asarray(pos, dtype=float), _rotation(self.client, orn)))
+        info.shapes[link] = shapes
+        return shapes
+
+    def _merge(self, parts: list[Part], bodies: tuple[int, ...]) -> ContactPatch:
+        """Max-combine fine-grid parts into one window, zero-padded for the gel blur (clipped to the grid)."""
+        p = self.pad
+        ni, nj = len(self.ys), len(self.xs)
+        i0 = max(0, min(q[0] for q in parts) - p)
+        j0 = max(0, min(q[1] for q in parts) - p)
+        i1 = min(ni, max(q[0] + q[2].shape[0] for q in parts) + p)
+        j1 = min(nj, max(q[1] + q[2].shape[1] for q in parts) + p)
+        out = np.zeros((i1 - i0, j1 - j0), dtype=np.float32)
+        for pi, pj, g in parts:
+            dst = out[pi - i0:pi - i0 + g.shape[0], pj - j0:pj - j0 + g.shape[1]]
+            np.maximum(dst, g, out=dst)
+        return ContactPatch(depth=out, i0=i0, j0=j0, bodies=bodies)
+
+
+# ---------------------------------------------------------------------------------------------------- primitives
+def _below_plane_window(s: _Shape, centre: np.ndarray, srot: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Gel-frame (x, y) bounds of the part of a shape below z = 0, or None if it is entirely above."""
+    if s.kind == _SPHERE:
+        if centre[2] - s.radius >= 0.0:
+            return None
+        rho = math.sqrt(max(s.radius**2 - max(centre[2], 0.0) ** 2, 0.0))
+        return centre[:2] - rho, centre[:2] + rho
+    half = s.half.copy()
+    if s.kind == _CAPSULE:
+        half[2] += s.radius
+    corners = centre + (_SIGNS * half) @ srot.T
+    if corners[:, 2].min() >= 0.0:
+        return None
+    below = corners[corners[:, 2] < 0.0, :2]
+    a, b = corners[_BOX_EDGES[:, 0]], corners[_BOX_EDGES[:, 1]]
+    cross = (a[:, 2] < 0.0) != (b[:, 2] < 0.0)
+    if cross.any():
+        a, b = a[cross], b[cross]
+        t = a[:, 2] / (a[:, 2] - b[:, 2])
+        below = np.vstack([below, a[:, :2] + t[:, None] * (b[:, :2] - a[:, :2])])
+    return below.min(0), below.max(0)
+
+
+def _entry_height(
+    s: _Shape, centre: np.ndarray, srot: np.ndarray, gx: np.ndarray, gy: np.ndarray, z0: float
+) -> np.ndarray:
+    """Gel height where vertical rays from (gx, gy, z0) enter the shape (z0 if they start inside; inf: miss)."""
+    if s.kind == _SPHERE:
+        r2 = s.radius**2 - (gx - centre[0]) ** 2 - (gy - centre[1]) ** 2
+        with np.errstate(invalid="ignore"):
+            zl = centre[2] - np.sqrt(r2)
+            zu = centre[2] + np.sqrt(r2)
+        return np.where((r2 >= 0.0) & (zu >= z0), np.maximum(zl, z0), np.inf)
+    # Ray origin o and direction d in the shape frame (d = gel +z axis seen from the shape).
+    dx, dy, d = gx - centre[0], gy - centre[1], z0 - centre[2]
+    o = [dx * srot[0, k] + dy * srot[1, k] + d * srot[2, k] for k in range(3)]
+    dvec = srot[2, :]
+    if s.kind == _BOX:
+        t_in = np.full(np.broadcast(gx, gy).shape, -np.inf)
+        t_out = np.full_like(t_in, np.inf)
+        for k in range(3):
+            h = s.half[k]
+            if abs(dvec[k]) < _EPS:
+                outside = np.abs(o[k]) > h
+                t_out = np.where(outside, -np.inf, t_out)
+                continue
+            t1 = (-h - o[k]) / dvec[k]
+            t2 = (h - o[k]) / dvec[k]
+            t_in = np.maximum(t_in, np.minimum(t1, t2))
+            t_out = np.minimum(t_out, np.maximum(t1, t2))
+        t = np.where((t_out >= np.maximum(t_in, 0.0)), np.maximum(t_in, 0.0), np.inf)
+        return z0 + t
+    r, hl = s.radius, s.half[2]
+    # Lateral surface of the infinite cylinder around the shape's z axis, kept where |z| <= hl.
+    t = np.full(np.broadcast(gx, gy).shape, np.inf)
+    a = dvec[0] ** 2 + dvec[1] ** 2
+    if a > _EPS:
+        b = o[0] * dvec[0] + o[1] * dvec[1]
+        c = o[0] ** 2 + o[1] ** 2 - r * r
+        disc = b * b - a * c
+        with np.errstate(invalid="ignore"):
+            sq = np.sqrt(disc)
+        t_in, t_out = (-b - sq) / a, (-b + sq) / a
+        ts = np.maximum(t_in, 0.0)
+        zs = o[2] + ts * dvec[2]
+        ok = (disc >= 0.0) & (t_out >= 0.0) & (np.abs(zs) <= hl)
+        t = np.where(ok, ts, t)
+    if s.kind == _CAPSULE:
+        for zc in (-hl, hl):
+            oz = o[2] - zc
+            b = o[0] * dvec[0] + o[1] * dvec[1] + oz * dvec[2]
+            c = o[0] ** 2 + o[1] ** 2 + oz**2 - r * r
+            disc = b * b - c
+            with np.errstate(invalid="ignore"):
+                sq = np.sqrt(disc)
+            ok = (disc >= 0.0) & (-b + sq >= 0.0)
+            t = np.where(ok, np.minimum(t, np.maximum(-b - sq, 0.0)), t)
+    else:  # cylinder caps
+        inside = (o[0] ** 2 + o[1] ** 2 <= r * r) & (np.abs(o[2]) <= hl)
+        if abs(dvec[2]) > _EPS:
+            for zc in (-hl, hl):
+                tc = (zc - o[2]) / dvec[2]
+                ok = (tc >= 0.0) & ((o[0] + tc * dvec[0]) ** 2 + (o[1] + tc * dvec[1]) ** 2 <= r * r)
+                t = np.where(ok, np.minimum(t, tc), t)
+        t = np.where(inside, 0.0, t)
+    return z0 + t
+
+
+def _lower_faces(s: _Shape, centre: np.ndarray, srot: np.ndarray) -> tuple[np.ndarray, ...] | None:
+    """Hull faces facing the gel (outward normal z < 0) with a vertex below z = 0, in the gel frame.
+
+    Returns (triangles (K, 3, 3), normals (K, 3), offsets (K,), their vertices' xy (3K, 2)) or None. Vertical rays
+    enter a convex body through the lower face above them; a point not under a selected face is under a face
+    that lies entirely above the gel plane, i.e. out of contact.
+    """
+    assert s.verts is not None and s.faces is not None
+    v = centre + s.verts @ srot.T
+    tri = v[s.faces]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    keep = (normal[:, 2] < 0.0) & (tri[:, :, 2].min(1) < 0.0)
+    if not keep.any():
+        return None
+    tri, normal = tri[keep], normal[keep]
+    offset = np.einsum("ij,ij->i", normal, tri[:, 0])
+    return tri, normal, offset, tri[:, :, :2].reshape(-1, 2)
+
+
+def _hull_entry_height(extra: tuple[np.ndarray, ...], gx: np.ndarray, gy: np.ndarray, pitch: float) -> np.ndarray:
+    """Gel height where vertical rays at (gx, gy) enter the hull through one of the selected lower faces.
+
+    Points are binned on a ``pitch`` grid and each face is tested only against the points in the bins its
+    bounding box overlaps (a face covers a few samples).
+    """
+    tri, normal, offset = extra[0], extra[1], extra[2]
+    shape = np.broadcast(gx, gy).shape
+    x = np.broadcast_to(gx, shape).ravel()
+    y = np.broadcast_to(gy, shape).ravel()
+    out = np.full(x.size, np.inf)
+    x0, y0 = x.min(), y.min()
+    bj = ((x - x0) / pitch).astype(np.int64)
+    bi = ((y - y0) / pitch).astype(np.int64)
+    nbi, nbj = int(bi.max()) + 1, int(bj.max()) + 1
+    order = np.argsort(bi * nbj + bj, kind="stable")
+    sorted_keys = (bi * nbj + bj)[order]
+    fx, fy = tri[:, :, 0], tri[:, :, 1]
+    j0 = np.clip(np.floor((fx.min(1) - x0) / pitch), 0, nbj).astype(np.int64)
+    j1 = np.clip(np.floor((fx.max(1) - x0) / pitch), -1, nbj - 1).astype(np.int64)
+    i0 = np.clip(np.floor((fy.min(1) - y0) / pitch), 0, nbi).astype(np.int64)
+    i1 = np.clip(np.floor((fy.max(1) - y0) / pitch), -1, nbi - 1).astype(np.int64)
+    ni, nj = np.maximum(i1 - i0 + 1, 0), np.maximum(j1 - j0 + 1, 0)
+    count = ni * nj
+    face = np.repeat(np.arange(len(tri)), count)
+    local = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    keys = (i0[face] + local // nj[face]) * nbj + j0[face] + local % nj[face]
+    start = np.searchsorted(sorted_keys, keys, side="left")
+    hits = np.searchsorted(sorted_keys, keys, side="right") - start
+    pair_face = np.repeat(face, hits)
+    pair_point = order[np.repeat(start, hits) + np.arange(hits.sum()) - np.repeat(np.cumsum(hits) - hits, hits)]
+    px, py = x[pair_point], y[pair_point]
+    t = tri[pair_face]
+    e0 = (t[:, 1, 0] - t[:, 0, 0]) * (py - t[:, 0, 1]) - (t[:, 1, 1] - t[:, 0, 1]) * (px - t[:, 0, 0])
+    e1 = (t[:, 2, 0] - t[:, 1, 0]) * (py - t[:, 1, 1]) - (t[:, 2, 1] - t[:, 1, 1]) * (px - t[:, 1, 0])
+    e2 = (t[:, 0, 0] - t[:, 2, 0]) * (py - t[:, 2, 1]) - (t[:, 0, 1] - t[:, 2, 1]) * (px - t[:, 2, 0])
+    tol = 1e-14  # m^2: points on a shared edge belong to both faces, no cracks
+    inside = ((e0 >= -tol) & (e1 >= -tol) & (e2 >= -tol)) | ((e0 <= tol) & (e1 <= tol) & (e2 <= tol))
+    nf = normal[pair_face[inside]]
+    z = (offset[pair_face[inside]] - nf[:, 0] * px[inside] - nf[:, 1] * py[inside]) / nf[:, 2]
+    np.minimum.at(out, pair_point[inside], z)
+    return out.reshape(shape)
+
+
+def _convex_hull(points: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Incremental 3D convex hull: (vertices, outward triangles), or None if the points are (nearly) flat."""
+    pts = np.unique(points, axis=0)
+    if len(pts) < 4:
+        return None
+    scale = float(np.ptp(pts, axis=0).max())
+    eps = 1e-9 * scale
+    i0 = int(np.argmin(pts[:, 0]))
+    i1 = int(np.argmax(((pts - pts[i0]) ** 2).sum(1)))
+    line = pts[i1] - pts[i0]
+    i2 = int(np.argmax((np.cross(pts - pts[i0], line) ** 2).sum(1)))
+    nrm = np.cross(line, pts[i2] - pts[i0])
+    dist = (pts - pts[i0]) @ nrm
+    i3 = int(np.argmax(np.abs(dist)))
+    if abs(dist[i3]) < eps * np.linalg.norm(nrm) * 1e3:
+        return None
+    faces = np.array([[i0, i1, i2], [i0, i2, i3], [i0, i3, i1], [i1, i3, i2]])
+    inner = pts[[i0, i1, i2, i3]].mean(0)
+
+    def planes(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        t = pts[f]
+        n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        return n, np.einsum("ij,ij->i", n, t[:, 0])
+
+    n, d = planes(faces)
+    flip = n @ inner - d > 0.0
+    faces[flip] = faces[flip][:, [0, 2, 1]]
+    n, d = planes(faces)
+    order = np.argsort(-np.abs((pts - inner) @ np.ones(3)))  # roughly outside-in: fewer faces to replace
+    for p in order:
+        if p in (i0, i1, i2, i3):
+            continue
+        visible = n @ pts[p] - d > eps
+        if not visible.any():
+            continue
+        vf = faces[visible]
+        edges = np.concatenate([vf[:, [0, 1]], vf[:, [1, 2]], vf[:, [2, 0]]])
+        keys = set((edges[:, 0] * len(pts) + edges[:, 1]).tolist())
+        horizon = [e for e in edges.tolist() if e[1] * len(pts) + e[0] not in keys]
+        new = np.array([[a, b, p] for a, b in horizon])
+        nn, nd = planes(new)
+        faces = np.vstack([faces[~visible], new])
+        n = np.vstack([n[~visible], nn])
+        d = np.concatenate([d[~visible], nd])
+    used = np.unique(faces)
+    remap = np.full(len(pts), -1)
+    remap[used] = np.arange(len(used))
+    return pts[used], remap[faces]
+
+
+# ---------------------------------------------------------------------------------------------------- small helpers
+def _rotation(client: BulletClient, orn: tuple[float, ...]) -> np.ndarray:
+    return np.array(client.getMatrixFromQuaternion(orn), dtype=float).reshape(3, 3)
+
+
+def _second_difference(d: np.ndarray) -> np.ndarray:
+    """max(|d[i-1] - 2 d[i] + d[i+1]|) over rows and columns, zero outside."""
+    p = np.pad(d, 1)
+    rows = np.abs(p[:-2, 1:-1] - 2.0 * d + p[2:, 1:-1])
+    cols = np.abs(p[1:-1, :-2] - 2.0 * d + p[1:-1, 2:])
+    return np.maximum(rows, cols)
+
+
+def _dilate(mask: np.ndarray) -> np.ndarray:
+    """3x3 binary dilation."""
+    out = mask.copy()
+    out[1:] |= mask[:-1]
+    out[:-1] |= mask[1:]
+    tmp = out.copy()
+    out[:, 1:] |= tmp[:, :-1]
+    out[:, :-1] |= tmp[:, 1:]
+    return out
+
+
+def _index_range(pos: np.ndarray, lo: float, hi: float, k: int) -> tuple[int, int]:
+    """Indices [a, b] (multiples of k, within pos) of the samples covering [lo, hi] plus one sample each side."""
+    a = int(np.searchsorted(pos, lo, side="left")) - 1
+    b = int(np.searchsorted(pos, hi, side="right"))
+    last = ((len(pos) - 1) // k) * k
+    a = (max(a, 0) // k) * k
+    b = min(last, -(-min(b, len(pos) - 1) // k) * k)
+    return a, b
+
+
+def _median_spacing(nodes: np.ndarray) -> float:
+    """Median nearest-neighbour distance of (a sample of) the mesh nodes."""
+    sample = nodes[:: max(1, len(nodes) // 200)]
+    d2 = ((sample[:, None, :] - nodes[None, :, :]) ** 2).sum(-1)
+    d2[d2 <= 0.0] = np.inf
+    return float(np.sqrt(np.median(d2.min(1))))
+
+
+def _user_float(client: BulletClient, body: int, key: str) -> float | None:
+    """A numeric PyBullet user data value of the body, or None when absent."""
+    uid = client.getUserDataId(body, key)
+    if uid is None or uid < 0:
+        return None
+    raw = client.getUserData(uid)
+    text = raw.decode() if isinstance(raw, bytes) else str(raw)
+    try:
+        return float(text)
+    except ValueError as exc:
+        raise ValueError(f"body {body}: user data {key!r} must be a number, got {text!r}") from exc
