@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+import warnings
+from pathlib import Path
+from typing import Any
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
@@ -31,8 +35,133 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def parse_assignments(items: list[str] | None, option: str = "--set") -> dict[str, Any]:
+    """``["key=value", ...]`` -> dict; values are JSON when they parse (numbers, true/false, lists), else strings."""
+    out: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise SystemExit(f"vt-gym: error: {option} expects key=value, got {item!r}")
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError:
+            value = {"True": True, "False": False, "None": None}.get(text, text)
+        out[key.strip()] = value
+    return out
+
+
+def _tactile_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 64x48, got {text!r}") from None
+    return w, h
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from vt_gym.evaluation.runner import evaluate
+
+    result = evaluate(
+        args.policy,
+        args.tasks,
+        repetitions=args.repetitions,
+        seed=args.seed,
+        seeds=args.seeds,
+        workers=args.workers,
+        backend=args.backend,
+        env_kwargs=parse_assignments(args.set),
+        policy_kwargs=parse_assignments(args.policy_set, "--policy-set"),
+        out_dir=args.out,
+        force=args.force,
+        make_plots=not args.no_plots,
+    )
+    print((result.out_dir / "summary.md").read_text())
+    print(f"wall time {result.wall_time_s:.1f} s, overall real-time factor {result.real_time_factor:.2f}")
+    return 0
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from vt_gym.evaluation.runner import default_out_dir
+    from vt_gym.evaluation.training import train
+
+    out = args.out or default_out_dir(f"train-{args.algo}-{args.task.split('/')[-1]}")
+    result = train(
+        args.task,
+        args.algo,
+        args.timesteps,
+        out_dir=out,
+        n_envs=args.n_envs,
+        resume=args.resume,
+        force=args.force,
+        seed=args.seed,
+        tactile_size=args.tactile_size,
+        env_kwargs=parse_assignments(args.set),
+        hyperparams=parse_assignments(args.hp, "--hp"),
+        checkpoint_every=args.checkpoint_every,
+    )
+    print(f"model: {result.model_path} ({result.num_timesteps} timesteps, {result.wall_time_s:.0f} s)")
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from vt_gym.evaluation.comparison import compare
+    from vt_gym.evaluation.runner import default_out_dir
+
+    result = compare(
+        args.a,
+        args.b,
+        args.tasks,
+        repetitions=args.repetitions,
+        seed=args.seed,
+        workers=args.workers,
+        backend=args.backend,
+        env_kwargs=parse_assignments(args.set),
+        out_dir=args.out or default_out_dir("compare"),
+        force=args.force,
+    )
+    print((result.out_dir / "comparison.md").read_text())
+    return 0
+
+
+def _cmd_tactile_strip(args: argparse.Namespace) -> int:
+    from vt_gym.evaluation.strip import record_tactile_strip
+
+    result = record_tactile_strip(
+        args.task,
+        args.out,
+        policy=args.policy,
+        seed=args.seed,
+        env_kwargs=parse_assignments(args.set),
+        video=args.video,
+        force=args.force,
+    )
+    print(f"strip: {result.png}" + (f", video: {result.video}" if result.video else ""))
+    return 0
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    """Options shared by evaluate and compare."""
+    p.add_argument("--tasks", nargs="+", help="env ids or short names (default: the seven Table I tasks registered)")
+    p.add_argument("--repetitions", type=int, default=3, help="episodes per task (seeds seed, seed+1, ...)")
+    p.add_argument("--seed", type=int, default=0, help="first episode seed")
+    p.add_argument("--workers", type=int, help="worker processes (default: all cores; 0 = this process)")
+    p.add_argument("--backend", choices=["local", "ray"], default="local", help="local process pool or Ray tasks")
+    p.add_argument("--force", action="store_true", help="reuse an existing, non-empty results folder")
+    _add_set(p)
+
+
+def _add_set(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="env parameter for every gym.make (repeatable), e.g. tactile_width=64 or max_episode_steps=600",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="vt-gym", description=__doc__)
+    parser.add_argument("--debug", action="store_true", help="show the full traceback of an input error")
     sub = parser.add_subparsers(dest="command", required=True)
 
     bench = sub.add_parser("bench", help="measure speed: 'env' (physics + control) or 'tactile' (DIGIT renderer)")
@@ -43,13 +172,71 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--tactile", choices=["on", "off", "both"], default="both", help="env bench: render the DIGITs?")
     bench.set_defaults(func=_cmd_bench)
+
+    ev = sub.add_parser("evaluate", help="run a policy on the Table I tasks; write results next to the paper's")
+    ev.add_argument("--policy", default="baseline", help="baseline | scripted | PATH.zip (SB3) | module:attr")
+    _add_run_options(ev)
+    ev.add_argument("--seeds", type=int, nargs="+", help="explicit episode seeds (overrides --seed/--repetitions)")
+    ev.add_argument("--out", type=Path, help="results folder (default results/evaluate-<timestamp>)")
+    ev.add_argument("--policy-set", action="append", metavar="KEY=VALUE", help="policy parameter, e.g. tau_d_ini=0.02")
+    ev.add_argument("--no-plots", action="store_true", help="skip the PNG plots and tactile strips")
+    ev.set_defaults(func=_cmd_evaluate)
+
+    tr = sub.add_parser("train", help="train an SB3 agent (MultiInputPolicy) on one task")
+    tr.add_argument("--task", required=True, help="env id or short name, e.g. LiftGlass")
+    tr.add_argument("--algo", choices=["ppo", "sac"], default="ppo")
+    tr.add_argument("--timesteps", type=int, help="total timesteps (default: n_timesteps of baselines/sb3/<algo>.yml)")
+    tr.add_argument("--out", type=Path, help="output folder (default results/train-<algo>-<task>-<timestamp>)")
+    tr.add_argument("--resume", action="store_true", help="continue from the latest checkpoint in --out")
+    tr.add_argument("--force", action="store_true", help="overwrite an existing training folder")
+    tr.add_argument("--n-envs", type=int, help="parallel envs (default from the yml; 1 = DummyVecEnv)")
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--tactile-size", type=_tactile_size, default=(64, 48), metavar="WxH", help="default 64x48")
+    tr.add_argument("--hp", action="append", metavar="KEY=VALUE", help="hyperparameter override, e.g. n_steps=256")
+    tr.add_argument("--checkpoint-every", type=int, help="timesteps between checkpoints (default: a tenth)")
+    _add_set(tr)
+    tr.set_defaults(func=_cmd_train)
+
+    cmp = sub.add_parser("compare", help="two policies on identical tasks and seeds, with 95%% intervals")
+    cmp.add_argument("--a", default="baseline", help="policy A (baseline | scripted | PATH.zip | module:attr)")
+    cmp.add_argument("--b", required=True, help="policy B")
+    cmp.add_argument("--out", type=Path, help="output folder (default results/compare-<timestamp>)")
+    _add_run_options(cmp)
+    cmp.set_defaults(func=_cmd_compare)
+
+    st = sub.add_parser("tactile-strip", help="one baseline episode: left-sensor key frames as a PNG (and a video)")
+    st.add_argument("--task", required=True, help="env id or short name")
+    st.add_argument("--out", type=Path, required=True, help="PNG path")
+    st.add_argument("--video", type=Path, help="also stream every frame to this .mp4/.avi")
+    st.add_argument("--policy", default="baseline")
+    st.add_argument("--seed", type=int, default=0)
+    st.add_argument("--force", action="store_true", help="overwrite existing files")
+    _add_set(st)
+    st.set_defaults(func=_cmd_tactile_strip)
     return parser
 
 
+def _one_line_warning(message: Warning | str, *_: Any, **__: Any) -> str:
+    return f"warning: {message}\n"
+
+
 def main(argv: list[str] | None = None) -> int:
+    previous, warnings.formatwarning = warnings.formatwarning, _one_line_warning  # the message, not our source line
+    try:
+        return _main(argv)
+    finally:
+        warnings.formatwarning = previous
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    return int(args.func(args) or 0)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, FileExistsError, FileNotFoundError, ImportError) as exc:  # bad input: message, no trace
+        if args.debug:
+            raise
+        parser.exit(2, f"vt-gym {args.command}: error: {exc}\n")
 
 
 if __name__ == "__main__":  # pragma: no cover

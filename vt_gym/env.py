@@ -88,7 +88,10 @@ class TactileManipulationEnv(gym.Env):
         self.object.spawn(self.client, self.np_random)
         self._settle()
         self.robot = PandaDigit(self.client, self.task.robot, physics.time_step_s)
-        self.robot.reset(self.object.grasp_point(), self.task.grasp.pregrasp_width_m)
+        jitter = self.task.grasp.pregrasp_jitter_m
+        # Not along the closing axis (world y): the stiff arm would press one finger into the object first.
+        offset = self.np_random.uniform(-jitter, jitter, size=3) * np.array([1.0, 0.0, 1.0])
+        self.robot.reset(self.object.grasp_point() + offset, self.task.grasp.pregrasp_width_m)
         for link in getattr(self.object, "tactile_only_links", []):
             for robot_link in self.robot.pad_links + self.robot.housing_links:
                 self.client.setCollisionFilterPair(self.robot.body_id, self.object.body_id, robot_link, link, 0)

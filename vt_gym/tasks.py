@@ -46,12 +46,21 @@ class MotionSpec:
 
 @dataclass(frozen=True)
 class GraspSpec:
-    """pregrasp_width_m: gripper opening (gel to gel) at the pre-grasp pose where each episode starts."""
+    """Pre-grasp pose where each episode starts.
+
+    pregrasp_width_m: gripper opening (gel to gel).
+    pregrasp_jitter_m: each reset offsets the hand from the object's grasp point by a uniform draw in
+        [-jitter, jitter] along world x and z (not along the closing axis y) from the env's np_random, the
+        run-to-run variation of a real pre-grasp pose
+        (the paper repeats each task 3 times from a pre-grasping pose; 1 mm is a careful placement).
+    """
 
     pregrasp_width_m: float = 0.03
+    pregrasp_jitter_m: float = 0.001
 
     def __post_init__(self) -> None:
         check_range("pregrasp_width_m", self.pregrasp_width_m, 0.001, 0.08)
+        check_range("pregrasp_jitter_m", self.pregrasp_jitter_m, 0.0, 0.005)
 
 
 @dataclass(frozen=True)

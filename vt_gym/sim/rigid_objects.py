@@ -18,6 +18,7 @@ from vt_gym.sim.objects_base import GripState, ObjectStatus
 
 HELD_FORCE_N = 0.05  # a finger "holds" when its normal force exceeds this; well below any grip the tasks need
 SATURATION = 0.98  # a holding constraint at 98 % of its force cap is sliding
+LOST_GRASP_S = 1.0  # held before, touched by neither finger for this long: the object is lost (a failure)
 DROP_DISTANCE_M = 0.02  # fallen this far below its highest point while not held: dropped
 HULL_MARGIN_M = 1e-4  # collision margin of convex-hull objects (PyBullet's default 1 mm lies outside the hull)
 MAX_COMPOUND_SHAPES = 16  # PyBullet's limit of shapes in one compound collision shape
@@ -36,6 +37,8 @@ class _RigidObject:
         self._rest = np.zeros(3)
         self._peak_z = 0.0
         self._released = False  # unplugged or lifted off its support: from now on a drop is possible
+        self._was_held = False
+        self._unheld_s = 0.0
 
     def _start(self, client: BulletClient) -> None:
         self.client = client
@@ -45,6 +48,8 @@ class _RigidObject:
         """Take the current pose as the rest pose events are measured from (called after settling)."""
         self._rest = self.position()
         self._peak_z = self._rest[2]
+        self._was_held = False
+        self._unheld_s = 0.0
         self._status = ObjectStatus()
         self._released = False
 
@@ -57,7 +62,7 @@ class _RigidObject:
     def status(self) -> ObjectStatus:
         return self._status
 
-    def _common_step(self, grip: GripState) -> np.ndarray:
+    def _common_step(self, grip: GripState, dt: float) -> np.ndarray:
         s = self._status
         pos = self.position()
         speed = np.linalg.norm(self.client.getBaseVelocity(self.body_id)[0])
@@ -73,6 +78,11 @@ class _RigidObject:
         held = bool(np.all(grip.normal_forces_n > HELD_FORCE_N))
         self._peak_z = max(self._peak_z, pos[2])
         if self._released and not held and pos[2] < self._peak_z - DROP_DISTANCE_M:
+            s.dropped = True
+        # Lost: held once, then out of the fingers for a while (slid off a plug that stays in its socket).
+        self._was_held |= held
+        self._unheld_s = 0.0 if held else self._unheld_s + dt
+        if self._was_held and self._unheld_s > LOST_GRASP_S:
             s.dropped = True
         s.extra["held"] = float(held)
         s.extra["displacement_m"] = float(np.linalg.norm(pos - self._rest))
@@ -219,7 +229,7 @@ class Connector(_RigidObject):
         return np.array([*p.position_m, p.socket_height_m + 0.019])
 
     def on_physics_step(self, grip: GripState, dt: float) -> None:
-        pos = self._common_step(grip)
+        pos = self._common_step(grip, dt)
         if self._status.unstable:
             return
         lift = pos[2] - self._rest[2]
@@ -299,7 +309,7 @@ class _LiftedObject(_RigidObject):
         return self.position()
 
     def on_physics_step(self, grip: GripState, dt: float) -> None:
-        pos = self._common_step(grip)
+        pos = self._common_step(grip, dt)
         lift = pos[2] - self._rest[2]
         if lift > 0.01:
             self._released = True

@@ -35,6 +35,7 @@ DOWNWARD_ORIENTATION = (1.0, 0.0, 0.0, 0.0)
 # Joint configuration close to the pre-grasp poses; seeds IK and its null space (panda-gym uses a similar one).
 REST_POSE = (0.0, 0.35, 0.0, -2.2, 0.0, 2.55, 0.785)
 MAX_WIDTH_M = 0.08  # Franka Hand stroke, 80 mm (datasheet)
+FINGER_CENTRING_N_M = 200.0  # weak coupling of the two finger positions: 0.2 N per mm of asymmetry
 
 
 @dataclass(frozen=True)
@@ -146,18 +147,6 @@ class PandaDigit:
             # Free the default velocity motor so our drive law below is the only actuator.
             c.setJointMotorControl2(self.body_id, joint, pybullet.VELOCITY_CONTROL, force=0.0)
             c.changeDynamics(self.body_id, joint, jointDamping=0.0, linearDamping=0.0, angularDamping=0.0)
-        gear = c.createConstraint(
-            self.body_id,
-            self.finger_joints[0],
-            self.body_id,
-            self.finger_joints[1],
-            jointType=pybullet.JOINT_GEAR,
-            jointAxis=[0, 1, 0],
-            parentFramePosition=[0, 0, 0],
-            childFramePosition=[0, 0, 0],
-        )
-        # Both joints open positively, so equal positions mean gear ratio -1 in Bullet's convention.
-        c.changeConstraint(gear, gearRatio=-1, erp=0.2, maxForce=2.0 * p.max_finger_force_n)
 
     # ---------------------------------------------------------------- reset and control
     def reset(self, ee_position_m: np.ndarray, width_m: float) -> None:
@@ -209,7 +198,10 @@ class PandaDigit:
         One drive for both fingers, as the Franka hand's single motor: both push with the same force
         F = k (w_target - w) / 2 - c v, clipped to the force limit, applied as a joint force so the contact
         solver balances exactly that force (a velocity motor's force is only what the iterative solver reaches,
-        well below its cap in a stiff grasp). The gear constraint keeps the two fingers symmetric.
+        well below its cap in a stiff grasp). The fingers are coupled through the drive, not a rigid gear: a weak
+        centring term FINGER_CENTRING_N_M (q_right - q_left) keeps them symmetric in free motion, while in contact
+        both press with the same force, as a single motor through a differential would. (A stiff gear constraint
+        made the leading finger shove light objects aside before the other arrived.)
         """
         c, p = self.client, self.params
         states = c.getJointStates(self.body_id, self.finger_joints)
@@ -217,7 +209,10 @@ class PandaDigit:
         velocity = 0.5 * (states[0][1] + states[1][1])
         force = p.finger_drive_stiffness_n_m * (self.width_target_m - width) / 2.0 - self._drive_damping * velocity
         force = min(p.max_finger_force_n, max(-p.max_finger_force_n, force))
-        c.setJointMotorControlArray(self.body_id, self.finger_joints, pybullet.TORQUE_CONTROL, forces=[force, force])
+        centring = FINGER_CENTRING_N_M * (states[1][0] - states[0][0])
+        c.setJointMotorControlArray(
+            self.body_id, self.finger_joints, pybullet.TORQUE_CONTROL, forces=[force + centring, force - centring]
+        )
 
     # ---------------------------------------------------------------- measurements
     def gripper_width_m(self) -> float:

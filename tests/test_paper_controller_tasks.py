@@ -1,0 +1,62 @@
+"""The paper's rule-based controller on the real tasks (Meta-World's pattern: the scripted policy must succeed)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import vt_gym  # noqa: F401
+from vt_gym.policies import ControllerState, PaperController
+
+RIGID = ["vt_gym/UnplugRoughConnector-v0", "vt_gym/UnplugSmoothConnector-v0", "vt_gym/LiftEgg-v0", "vt_gym/LiftGlass-v0"]
+
+
+def run_baseline(env_id: str, seed: int, *, max_episode_steps: int | None = None, **controller) -> tuple[dict, PaperController]:
+    kwargs = {} if max_episode_steps is None else {"max_episode_steps": max_episode_steps}
+    env = gym.make(env_id, **kwargs)
+    try:
+        obs, info = env.reset(seed=seed)
+        policy = PaperController.from_env(env, **controller)
+        while True:
+            action, _ = policy.predict(obs)
+            obs, _, terminated, truncated, info = env.step(action)
+            if terminated or truncated:
+                info["truncated"] = truncated
+                return info, policy
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("env_id", RIGID)
+def test_baseline_succeeds_without_damage(env_id):
+    info, policy = run_baseline(env_id, seed=0)
+    assert info["success"], info
+    assert not info["damaged"] and not info["dropped"] and not info["unstable"]
+    visited = {state for _, _, state in policy.state_log}
+    assert {ControllerState.CLOSE, ControllerState.REFERENCE_HOLD, ControllerState.MANIPULATE} <= visited
+    assert policy.touch_width_m is not None and 0 < policy.touch_width_m < 0.08
+
+
+@pytest.mark.slow
+def test_slip_counts_rank_as_in_table_1():
+    """Paper Table I: rough connector (11) > smooth connector (5) > egg (1) >= glass (0.67), over 3 seeds."""
+    means = {}
+    for env_id in RIGID:
+        slips = []
+        for seed in range(3):
+            info, policy = run_baseline(env_id, seed)
+            assert info["success"] and not info["damaged"], (env_id, seed, info)
+            slips.append(policy.slip_count)
+        means[env_id] = float(np.mean(slips))
+    rough, smooth, egg, glass = (means[i] for i in RIGID)
+    assert rough > smooth > egg >= glass, means
+
+
+def test_without_threshold_doubling_slips_never_end():
+    """Paper Discussion: without raising tau_d the tighter grasp keeps 'slipping' on minor image changes."""
+    info, policy = run_baseline("vt_gym/UnplugRoughConnector-v0", seed=0, threshold_gain=1.0, max_episode_steps=1800)
+    doubled, doubled_policy = run_baseline("vt_gym/UnplugRoughConnector-v0", seed=0)
+    assert doubled["success"]
+    assert not info["success"]
+    assert policy.slip_count > 2 * doubled_policy.slip_count

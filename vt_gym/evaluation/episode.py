@@ -1,0 +1,129 @@
+"""One evaluation episode, as run inside a worker process (local pool or Ray task alike).
+
+The job carries only picklable things (env id, seed, kwargs, a PolicySpec); the worker makes its own env, hence
+its own PyBullet client, so an episode depends on its seed alone and not on which worker ran it or what ran before.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from vt_gym.evaluation.metrics import episode_metrics
+from vt_gym.evaluation.policy_spec import PolicySpec
+
+STRIP_SENSOR = "tactile_left"
+# PaperController state entered -> strip label of the frame that made it happen (see PaperController's docstring):
+# CLOSE follows the last no-contact reference frame, REFERENCE_HOLD the frame completing touch, MANIPULATE the last
+# holding-reference frame, REVERSE the frame in which the first slip was detected.
+STRIP_TRANSITIONS = {2: "background", 3: "touch", 4: "holding", 5: "slip"}
+STRIP_LABELS = ("background", "touch", "holding", "slip")
+
+
+@dataclass(frozen=True)
+class EpisodeJob:
+    env_id: str
+    seed: int
+    policy: PolicySpec
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    capture_strip: bool = False
+    index: int = 0  # position in the run, so results can be put back in order
+
+
+@dataclass
+class EpisodeResult:
+    index: int
+    record: dict[str, Any]
+    strip: dict[str, np.ndarray] | None = None
+
+
+def limit_threads() -> None:
+    """One thread per worker: parallelism comes from the worker processes, not from BLAS/OpenCV inside them."""
+    import os
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    try:
+        import cv2
+
+        cv2.setNumThreads(1)
+    except ImportError:  # pragma: no cover - opencv is a dependency
+        pass
+    import sys
+
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(1)
+
+
+def run_episode(job: EpisodeJob, on_frame: Callable[[np.ndarray], None] | None = None) -> EpisodeResult:
+    """Run one full episode of ``job.policy`` on ``job.env_id`` and return its metrics (and strip frames).
+
+    ``on_frame`` (in-process use only, e.g. writing a video) receives every left-sensor frame as it is observed.
+    """
+    import gymnasium as gym
+
+    import vt_gym  # noqa: F401 - registers the ids in a fresh worker
+
+    kwargs = {**job.policy.env_kwargs, **job.env_kwargs}
+    t0 = time.perf_counter()
+    env = gym.make(job.env_id, **kwargs)
+    make_s = time.perf_counter() - t0
+    try:
+        policy = job.policy.build(env)
+        if job.policy.kind == "sb3":
+            limit_threads()  # torch is imported by now
+        t1 = time.perf_counter()
+        obs, info = env.reset(seed=job.seed)
+        infos, episode_return, strip = [info], 0.0, {}
+        if job.capture_strip and STRIP_SENSOR in obs:
+            strip["background"] = obs[STRIP_SENSOR].copy()
+        if on_frame is not None and STRIP_SENSOR in obs:
+            on_frame(obs[STRIP_SENSOR])
+        first, truncated = True, False
+        while True:
+            log_len = len(getattr(policy, "state_log", ()))
+            action, _ = policy.predict(obs, state=None, episode_start=np.array([first]), deterministic=True)
+            if job.capture_strip and STRIP_SENSOR in obs:
+                _capture(strip, policy, log_len, obs[STRIP_SENSOR], infos[-1])
+            first = False
+            obs, reward, terminated, truncated, info = env.step(np.asarray(action, dtype=np.float32).reshape(4))
+            infos.append(info)
+            if on_frame is not None and STRIP_SENSOR in obs:
+                on_frame(obs[STRIP_SENSOR])
+            episode_return += float(reward)
+            if terminated or truncated:
+                break
+        wall_s = time.perf_counter() - t1
+        if job.capture_strip and STRIP_SENSOR in obs and "slip" not in strip:
+            strip["end (no slip)"] = obs[STRIP_SENSOR].copy()
+        record = episode_metrics(
+            infos,
+            policy,
+            env_id=job.env_id,
+            seed=job.seed,
+            policy_name=job.policy.name,
+            truncated=bool(truncated and not terminated),
+            episode_return=episode_return,
+            parameters={"env_kwargs": kwargs, "policy_overrides": dict(job.policy.overrides)},
+            wall_time_s=wall_s,
+            make_time_s=make_s,
+            control_dt=float(env.unwrapped.control_dt),
+        )
+    finally:
+        env.close()
+    return EpisodeResult(job.index, record.as_dict(), strip or None)
+
+
+def _capture(strip: dict[str, np.ndarray], policy: Any, log_len: int, frame: np.ndarray, info: dict) -> None:
+    """Keep the frame the policy just consumed if it changed the controller's state in a way the strip shows."""
+    log = getattr(policy, "state_log", None)
+    if log is not None:
+        for _, _, state in log[log_len:]:
+            label = STRIP_TRANSITIONS.get(int(state))
+            if label is not None and (label == "background" or label not in strip):
+                strip[label] = frame.copy()
+    elif "touch" not in strip and info.get("contact_time_s") is not None:
+        strip["touch"] = frame.copy()  # a policy without touch detection: the env's first two-finger contact
