@@ -9,10 +9,17 @@ import pytest
 import vt_gym  # noqa: F401
 from vt_gym.policies import ControllerState, PaperController
 
-RIGID = ["vt_gym/UnplugRoughConnector-v0", "vt_gym/UnplugSmoothConnector-v0", "vt_gym/LiftEgg-v0", "vt_gym/LiftGlass-v0"]
+RIGID = [
+    "vt_gym/UnplugRoughConnector-v0",
+    "vt_gym/UnplugSmoothConnector-v0",
+    "vt_gym/LiftEgg-v0",
+    "vt_gym/LiftGlass-v0",
+]
 
 
-def run_baseline(env_id: str, seed: int, *, max_episode_steps: int | None = None, **controller) -> tuple[dict, PaperController]:
+def run_baseline(
+    env_id: str, seed: int, *, max_episode_steps: int | None = None, **controller
+) -> tuple[dict, PaperController]:
     kwargs = {} if max_episode_steps is None else {"max_episode_steps": max_episode_steps}
     env = gym.make(env_id, **kwargs)
     try:
