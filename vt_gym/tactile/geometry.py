@@ -58,6 +58,12 @@ _SIGNS = np.array([[1 if a & 4 else -1, 1 if a & 2 else -1, 1 if a & 1 else -1] 
 Part = tuple[int, int, np.ndarray]  # (i0, j0, depth grid) on the fine sample grid
 
 
+# A link whose pose relative to the gel changed by less than this since the last frame reuses its indentation:
+# 1 um changes the imprint by at most 0.5 grey level at the renderer's 500 levels/mm, far below the std-7 noise;
+# the error is bounded (the comparison is with the pose the cached result was computed at).
+REUSE_TOLERANCE_M = 1e-6
+REUSE_TOLERANCE_RAD = 1e-5
+
 @dataclass(frozen=True)
 class ContactPatch:
     """Raw (unsmoothed) indentation (m) on fine samples ``[i0:i0+h, j0:j0+w]`` of the grid, zero-padded for blur."""
@@ -116,6 +122,7 @@ class GelGeometry:
             [[sx * hx, sy * hy, z] for sx in (-1, 1) for sy in (-1, 1) for z in (self.z_from, cfg.probe_margin_m)]
         )
         self._info: dict[int, _BodyInfo] = {}
+        self._part_cache: dict[tuple[int, int], tuple] = {}
         self._start_z = np.full((len(self.ys), len(self.xs)), self.z_from)  # ray start per fine sample, learned
         self._max_start_z = -0.5 * cfg.gel_thickness_m  # a learned start never leaves less than half the gel
         self.rays_last_frame = 0
@@ -134,6 +141,7 @@ class GelGeometry:
     def clear_cache(self) -> None:
         """Forget per-body data (call after resetSimulation if body ids are reused)."""
         self._info.clear()
+        self._part_cache.clear()
 
     # ------------------------------------------------------------------------------------------------ main
     def compute(self) -> ContactPatch | None:
@@ -197,6 +205,24 @@ class GelGeometry:
             pos, orn = c.getLinkState(body, link, computeForwardKinematics=True)[:2]
         com_rot = _rotation(c, orn)
         com_pos = np.asarray(pos, dtype=float)
+        # Reuse the last result while the link has not moved relative to the gel (a held object, most frames).
+        rel_pos, rel_rot = rot.T @ (com_pos - origin), rot.T @ com_rot
+        cached = self._part_cache.get((body, link))
+        if (
+            cached is not None
+            and cached[3] == scale
+            and np.abs(cached[0] - rel_pos).max() <= REUSE_TOLERANCE_M
+            and np.abs(cached[1] - rel_rot).max() <= REUSE_TOLERANCE_RAD
+        ):
+            return cached[2]
+        part = self._primitive_depth_now(origin, rot, com_pos, com_rot, shapes, scale)
+        self._part_cache[(body, link)] = (rel_pos, rel_rot, part, scale)
+        return part
+
+    def _primitive_depth_now(
+        self, origin: np.ndarray, rot: np.ndarray, com_pos: np.ndarray, com_rot: np.ndarray, shapes: list[_Shape],
+        scale: float,
+    ) -> Part | None:
         if not (np.all(np.isfinite(com_pos)) and np.all(np.isfinite(com_rot))):
             return None
         placed = []
@@ -213,7 +239,7 @@ class GelGeometry:
                 window = _below_plane_window(s, centre, srot)
             if window is None:
                 continue
-            placed.append((s, centre, srot, extra))
+            placed.append((s, centre, srot, extra, window))
             lo = np.minimum(lo, window[0])
             hi = np.maximum(hi, window[1])
         if not placed:
@@ -246,13 +272,37 @@ class GelGeometry:
         return i0, j0, depth.astype(np.float32)
 
     def _primitives_at(self, placed: list, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
-        """Indentation (m, unscaled) of placed primitives at gel points (gx, gy) (broadcast)."""
-        z = np.full(np.broadcast(gx, gy).shape, np.inf)
-        for s, centre, srot, extra in placed:
-            if extra is not None:
-                np.minimum(z, _hull_entry_height(extra, gx, gy, self._bin_m), out=z)
+        """Indentation (m, unscaled) of placed primitives at gel points (gx, gy) (broadcast).
+
+        Each shape is evaluated only on the samples inside its own below-the-gel window (a ridge of a textured
+        connector covers a thin band of the patch), which keeps many-shape compounds cheap.
+        """
+        shape = np.broadcast(gx, gy).shape
+        z = np.full(shape, np.inf)
+        grid = gx.ndim == 2 and gx.shape[0] == 1 and gy.shape[1] == 1
+        if not grid:  # sub-samples (N, sub, sub) around N sample points: select whole points per shape
+            cx = np.broadcast_to(gx, shape).reshape(shape[0], -1).mean(axis=1)
+            cy = np.broadcast_to(gy, shape).reshape(shape[0], -1).mean(axis=1)
+        for s, centre, srot, extra, window in placed:
+            (x0, y0), (x1, y1) = window
+            x0, x1, y0, y1 = x0 - self.pitch_x_m, x1 + self.pitch_x_m, y0 - self.pitch_y_m, y1 + self.pitch_y_m
+            if grid:
+                j0, j1 = np.searchsorted(gx[0], x0), np.searchsorted(gx[0], x1, "right")
+                i0, i1 = np.searchsorted(gy[:, 0], y0), np.searchsorted(gy[:, 0], y1, "right")
+                if j1 <= j0 or i1 <= i0:
+                    continue
+                sub: tuple | np.ndarray = (slice(i0, i1), slice(j0, j1))
+                sx, sy = gx[:, j0:j1], gy[i0:i1, :]
             else:
-                np.minimum(z, _entry_height(s, centre, srot, gx, gy, self.z_from), out=z)
+                sub = np.flatnonzero((cx >= x0) & (cx <= x1) & (cy >= y0) & (cy <= y1))
+                if sub.size == 0:
+                    continue
+                sx, sy = gx[sub], gy[sub]
+            if extra is not None:
+                height = _hull_entry_height(extra, sx, sy, self._bin_m)
+            else:
+                height = _entry_height(s, centre, srot, sx, sy, self.z_from)
+            z[sub] = np.minimum(z[sub], height)
         return np.clip(-z, 0.0, self.config.gel_thickness_m)
 
     # ------------------------------------------------------------------------------------------------ rays
