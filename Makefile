@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet --upgrade pip
 	# torch first, pinned to the CPU build on this machine's disk, so stable-baselines3 never pulls a CUDA build
 	$(BIN)/pip install --quiet torch==2.13.0
-	$(BIN)/pip install --quiet -e '.[rl,plots,dev]'
+	$(BIN)/pip install --quiet -e '.[rl,plots,ray,dev]'
 	touch $(STAMP)
 
 run: $(STAMP)

@@ -162,7 +162,7 @@ class TactileManipulationEnv(gym.Env):
         self._progress_m = progress if np.isfinite(progress) and not unstable else 0.0
         terminated = bool(status.success or status.damaged or status.dropped or unstable)
         # After a blow-up the last good observation is returned rather than NaN garbage.
-        obs = self._last_obs if unstable else self._observe()
+        obs = {k: v.copy() for k, v in self._last_obs.items()} if unstable else self._observe()
         info = self._info(status)
         return obs, self._reward(status, terminated, info), terminated, False, info
 
