@@ -1,0 +1,649 @@
+"""A soft fruit (tomato, table grape) on its stem: a NeoHookean FEM body that deforms, bursts and detaches.
+
+What is simulated, and why it is built this way (every choice below was measured with pybullet 3.2.7 in a
+deformable world on this machine; the numbers are in the report of the change that added this file):
+
+* The fruit is ``loadSoftBody`` of a tetrahedral ellipsoid (vt_gym.sim.tetmesh, 27 nodes) with ``useNeoHookean=1``.
+  Bullet's NeoHookean energy is the "stable Neo-Hookean" of Smith et al. 2018 (btDeformableNeoHookeanForce.h), whose
+  small-strain Lame parameters are (3/4 mu, lambda - 5/8 mu) of the ones passed in. To give the fruit the Young's
+  modulus E and Poisson ratio nu asked for, we pass mu' = 4/3 mu and lambda' = lambda + 5/6 mu, with the classical
+  mu = E / (2 (1 + nu)), lambda = E nu / ((1 + nu)(1 - 2 nu)) (the correction of that paper, sec. 3.4).
+  ``NeoHookeanDamping`` is a stiffness-proportional damping time; Bullet integrates elasticity explicitly and damping
+  implicitly, which stays stable only if damping_s >= time_step / 2, so ``spawn`` refuses smaller values.
+* The stem. The fruit is held to the world by anchoring its stem node (the surface node furthest along the stem
+  direction) and its centre node (the pedicel's brush / vascular core, which also keeps the fruit upright) with
+  ``createSoftBodyAnchor(body, node, -1, -1)``. A rigid pedicel body with the anchors on it and a
+  ``createConstraint`` to the branch (whose force ``getConstraintState`` would give) was tried first and rejected:
+  soft anchors on a dynamic multibody made the fruit explode as soon as a finger touched it (pedicel masses 1 g to
+  1000 kg), anchors on a static body explode as well (bullet3 PR #4687), and ``getConstraintState`` does not answer
+  for a soft anchor. So the pedicel and the branch here are static, collision-free marker bodies, and the force the
+  stem carries is computed from the FEM itself: the elastic force of the tetrahedra around the anchored nodes, with
+  Bullet's own stress formula (``_AnchorReaction``). At rest it equals the fruit's weight to 0.1 %.
+* The pedicel is a spring of ``stem_stiffness_n_m``: every physics step the anchored nodes (infinite mass, so they
+  do not move by themselves) are moved together with ``resetMeshData`` towards the offset where the spring balances
+  the fruit's pull, so a held fruit follows the gripper a little (0.3-0.7 mm at the shipped 3000 N/m) before it
+  comes off.
+* Detachment (PyBullet anchors never break by themselves): when the stem's axial tension exceeds ``detach_force_n``
+  the anchors are removed (``removeConstraint``); the fruit is then free and only the fingers hold it.
+* Damage: the compression strain across the grip, 1 - (extent of the deformed mesh along the closing axis) / (rest
+  extent along that axis), read from ``getMeshData(body, flags=MESH_DATA_SIMULATION_MESH)`` after every physics step
+  (27 nodes: about 3 us). Above ``burst_strain`` the fruit bursts, and stays burst.
+* Instability never raises: NaN, a node > 0.5 m from the rest centre, a bounding box > 3x its rest size or an inverted
+  tetrahedron set ``status().unstable``.
+
+Known limits, measured (two 18 x 24 mm box fingers, 50 g multibodies on force-limited constraints):
+* time step: a berry sliding between the gels under stem tension inverted tetrahedra at 1/360-1/600 s; at 1/720 s
+  (the detach tasks' step) all 44 grip/pull trials (3 varieties, 6-8 grip widths from slipping to firm, 5 and
+  10 mm/s) stayed stable. Finer meshes (64, 125 nodes) blew up when released from the stem while gripped, whatever
+  the step, so the fruit has 27 nodes.
+* stem tension while sliding: above ~1.5 N (white grape parameters) or ~1.3 N (black) a marginal grip blew up, so
+  detach forces are at the low end of the literature's 1-4 N.
+* the tomato mesh has 24 mm between surface nodes: a finger closing 15-30 degrees off the mesh's x/y axes can press
+  between nodes (the tasks close along y, onto a node).
+* the collision margin acts like a 1 mm thick skin: gels touch the fruit 1 mm before its mesh surface.
+* a squeezed fruit (14-26 % strain) from which the gels slide away blows up when a gel's edge passes its contact
+  node (reproduced with the box fingers at low friction): slip must be caught before the gels slide ~1 cm.
+* contact forces PyBullet reports for soft contacts are not used here (the robot supplies ``GripState``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import hashlib
+import math
+import os
+import sys
+import tempfile
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pybullet
+from pybullet_utils.bullet_client import BulletClient
+
+from vt_gym.assets import asset_path
+from vt_gym.sim.objects_base import GripState, ObjectStatus
+from vt_gym.sim.tetmesh import TetMesh, read_vtk, scaled, write_vtk
+
+
+@dataclass(frozen=True)
+class Variety:
+    """Default physical parameters of one fruit variety; every value's source is in VARIETIES below."""
+
+    mesh_file: str
+    semi_axes_m: tuple[float, float, float]
+    mass_kg: float
+    young_modulus_pa: float
+    poisson_ratio: float
+    damping_s: float
+    friction: float
+    detach_force_n: float
+    burst_strain: float
+    stem_stiffness_n_m: float
+
+
+# Sources. Sizes and masses: the paper's Experiments section (a tomato of about 6 cm, table grapes of about 2 cm) with
+# the density of fruit flesh (about 1.0-1.06 g/cm^3): a 6 x 6 x 5.2 cm ellipsoid of 1.02 g/cm^3 weighs 0.1 kg; the
+# white grape (2.1 x 2.1 x 2.4 cm, elongated like Italia/Thompson berries) 5.9 g; the black one is a little smaller
+# (2.0 x 2.0 x 2.2 cm, 4.8 g). Stiffness: apparent Young's modulus of whole-fruit compression, order 0.1-1 MPa for
+# ripe tomato and 0.05-0.3 MPa for grape berries (estimates; the paper only says grapes are much softer than the
+# DIGIT elastomer, tomatoes firmer); black softer than white, which is one reason it needs more tightenings (paper
+# Table I: 2.67 vs 1.33 slips, 18.5 % vs 13.8 % compression). Poisson ratio 0.4: soft, water-rich tissue (estimate;
+# 0.3-0.49 in fruit texture literature). Pedicel detachment force: table-grape berries roughly 1-4 N in the literature
+# on berry drop/shatter; here white 1.0 N, black 1.3 N (a stronger pedicel, the other reason for more slips), kept
+# at the low end because a berry sliding between the gels under more stem tension (white > 1.5 N, black > 1.3 N)
+# blew up in PyBullet (see the module docstring); tomato: the paper calls its connection weak (fewest slips), 2.0 N
+# of tension on top of its 1 N weight (the brief's 2-5 N, at the low end for the same reason). Friction: coefficient
+# of the fruit skin; Bullet multiplies it by the lateral friction of the touching rigid body (the gel), 0.6-0.8 for wet
+# fruit skin on silicone (estimate). Burst: compression at which the skin splits, about 25-35 % for grape berries and
+# 30 % for tomatoes in compression tests (estimate); the paper's undamaged grasps compressed 14-19 %, so bursting is
+# above that. Damping: 5 ms; >= time_step / 2 is required for the explicit elasticity, and 5 ms was more robust than
+# 10 ms in the grip trials at the tasks' 1/720 s step; the viscous stress it adds at the paper's 5 mm/s pulls is < 1 %.
+# Stem stiffness: 3000 N/m, a pulled fruit follows the gripper 0.3-0.7 mm before it comes off. A real pedicel gives a
+# few millimetres (estimate: 400 N/m), but with 400-1000 N/m a black grape held at the limit of slipping blew up in
+# 2 of 8 grip trials, so the shipped value is the softest that passed all of them (measured).
+VARIETIES: dict[str, Variety] = {
+    "tomato": Variety("tomato.vtk", (0.030, 0.030, 0.026), 0.100, 3.0e5, 0.40, 0.005, 0.7, 2.0, 0.30, 3000.0),
+    "white_grape": Variety("grape_white.vtk", (0.0105, 0.0105, 0.0120), 0.0059, 1.2e5, 0.40, 0.005, 0.6, 1.0, 0.30,
+                           3000.0),
+    "black_grape": Variety("grape_black.vtk", (0.0100, 0.0100, 0.0110), 0.0048, 0.8e5, 0.40, 0.005, 0.6, 1.3, 0.30,
+                           3000.0),
+}
+
+# Allowed ranges of the numeric keyword parameters (SI units); a value outside raises ValueError naming the key.
+_RANGES: dict[str, tuple[float, float]] = {
+    "mass_kg": (1e-4, 2.0),
+    "young_modulus_pa": (1e3, 1e7),
+    "poisson_ratio": (0.0, 0.49),
+    "damping_s": (0.0, 0.1),
+    "friction": (0.0, 2.0),
+    "collision_margin_m": (1e-4, 5e-3),
+    "detach_force_n": (0.01, 100.0),
+    "stem_stiffness_n_m": (10.0, 1e6),
+    "burst_strain": (0.01, 0.9),
+    "pedicel_length_m": (0.001, 0.1),
+    "pedicel_radius_m": (0.0002, 0.01),
+    "branch_radius_m": (0.001, 0.05),
+    "branch_length_m": (0.01, 1.0),
+    "success_distance_m": (0.001, 1.0),
+    "drop_distance_m": (0.005, 2.0),
+    "position_noise_m": (0.0, 0.05),
+}
+_SEMI_AXIS_RANGE_M = (0.003, 0.15)
+# Unstable if a node leaves this radius around the rest centre or the bounding box grows beyond this factor.
+_UNSTABLE_DISTANCE_M = 0.5
+_UNSTABLE_BOX_GROWTH = 3.0
+# "Held": both gels press (normal force above this) or the fruit is measurably squeezed along the closing axis.
+_HELD_FORCE_N = 1e-3
+_HELD_STRAIN = 0.005
+
+
+def _lame_for_bullet(young_modulus_pa: float, poisson_ratio: float) -> tuple[float, float]:
+    """(mu', lambda') to pass to Bullet so its stable Neo-Hookean has Young's modulus E and Poisson ratio nu."""
+    mu = young_modulus_pa / (2.0 * (1.0 + poisson_ratio))
+    lam = young_modulus_pa * poisson_ratio / ((1.0 + poisson_ratio) * (1.0 - 2.0 * poisson_ratio))
+    return 4.0 / 3.0 * mu, lam + 5.0 / 6.0 * mu
+
+
+class _AnchorReaction:
+    """Force the anchors exert on the fruit, from the elastic stress of the tetrahedra around the anchored nodes.
+
+    Quasi-static balance of the anchored (infinite-mass) nodes: the anchors carry minus the elastic force the rest of
+    the fruit pulls them with, minus their own weight. The stress is Bullet's stable Neo-Hookean first Piola-Kirchhoff
+    stress P = mu' (1 - 1 / (I_C + 1)) F + (lambda' (J - 1) - 3/4 mu') cof(F), with the same mu', lambda'.
+    """
+
+    def __init__(self, rest_nodes_m: np.ndarray, tets: np.ndarray, anchored: np.ndarray, mu: float, lam: float,
+                 node_mass_kg: float) -> None:
+        mask = np.zeros(len(rest_nodes_m), dtype=bool)
+        mask[anchored] = True
+        touching = mask[tets].any(axis=1)
+        self._tets = tets[touching]
+        self._is_anchored = mask[self._tets]
+        dm = np.stack([rest_nodes_m[self._tets[:, k]] - rest_nodes_m[self._tets[:, 0]] for k in (1, 2, 3)], axis=2)
+        self._dm_inv = np.linalg.inv(dm)
+        self._dm_inv_t = np.transpose(self._dm_inv, (0, 2, 1))
+        self._rest_volume_m3 = np.abs(np.linalg.det(dm)) / 6.0
+        self._mu, self._lam = mu, lam
+        self._anchored_mass_kg = node_mass_kg * len(anchored)
+
+    def __call__(self, nodes_m: np.ndarray, gravity_m_s2: np.ndarray) -> np.ndarray:
+        t = self._tets
+        ds = np.stack([nodes_m[t[:, k]] - nodes_m[t[:, 0]] for k in (1, 2, 3)], axis=2)
+        f = ds @ self._dm_inv
+        j = np.linalg.det(f)
+        i_c = np.einsum("nij,nij->n", f, f)
+        cof = j[:, None, None] * np.transpose(np.linalg.inv(f), (0, 2, 1))
+        c1 = self._mu * (1.0 - 1.0 / (i_c + 1.0))
+        c2 = self._lam * (j - 1.0) - 0.75 * self._mu
+        piola = c1[:, None, None] * f + c2[:, None, None] * cof
+        h = -self._rest_volume_m3[:, None, None] * (piola @ self._dm_inv_t)  # columns: elastic force on nodes 1..3
+        forces = np.concatenate([-h.sum(axis=2)[:, None, :], np.transpose(h, (0, 2, 1))], axis=1)
+        elastic_on_anchored = (forces * self._is_anchored[:, :, None]).sum(axis=(0, 1))
+        return -elastic_on_anchored - self._anchored_mass_kg * gravity_m_s2
+
+
+@contextlib.contextmanager
+def _quiet_c_stdout() -> Iterator[None]:
+    """Silence Bullet's printf ("Nodes: ...") on file descriptor 1 while loading a VTK file."""
+    fd = 1
+    try:
+        sys.stdout.flush()
+        saved = os.dup(fd)
+    except (AttributeError, OSError, ValueError):
+        yield
+        return
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), fd)
+            yield
+    finally:
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None).fflush(None)  # C stdio buffers the text; flush it while fd 1 still goes nowhere
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
+_SCALED_MESH_DIR: Path | None = None
+
+
+def _mesh_for(mesh_path: Path, semi_axes_m: tuple[float, float, float]) -> tuple[Path, TetMesh]:
+    """The VTK file to load for the requested size: the file itself, or a copy rescaled per axis (cached on disk)."""
+    global _SCALED_MESH_DIR
+    mesh = read_vtk(mesh_path)
+    extent = (mesh.nodes_m.max(axis=0) - mesh.nodes_m.min(axis=0)) / 2.0
+    factors = np.asarray(semi_axes_m, dtype=float) / extent
+    if np.allclose(factors, 1.0, rtol=1e-6, atol=0.0):
+        return mesh_path, mesh
+    mesh = scaled(mesh, tuple(factors))
+    digest = hashlib.sha1(mesh_path.read_bytes() + np.asarray(semi_axes_m, dtype=float).tobytes()).hexdigest()[:16]
+    if _SCALED_MESH_DIR is None:
+        _SCALED_MESH_DIR = Path(tempfile.mkdtemp(prefix="vt_gym_meshes_"))
+    out = _SCALED_MESH_DIR / f"{mesh_path.stem}_{digest}.vtk"
+    if not out.exists():
+        write_vtk(mesh, out, f"{mesh_path.name} rescaled to semi-axes {tuple(semi_axes_m)} m")
+    return out, mesh
+
+
+class SoftFruit:
+    """A tomato or table grape on its stem; see the module docstring for the model.
+
+    All parameters are keyword-only, SI units; ``None`` means "the variety's default" (VARIETIES, sources there).
+
+    variety: "tomato", "white_grape" or "black_grape".
+    mesh_file: tetrahedral .vtk; a bare file name is looked up in urdf/fruits/ (default: the variety's file).
+    semi_axes_m: ellipsoid semi-axes (x, y, z); the mesh is rescaled if they differ from the file's.
+    mass_kg, young_modulus_pa, poisson_ratio, damping_s (NeoHookean stiffness-proportional damping time),
+    friction (fruit side; Bullet multiplies it by the touching body's lateral friction).
+    collision_margin_m: soft-contact margin, 1 mm (PyBullet deformable examples use 1-6 mm; small for a 2 cm berry).
+    detach_force_n: stem tension at which the fruit comes off.
+    stem_stiffness_n_m: stiffness of the pedicel: the anchored stem and core nodes are moved as one by the force the
+    fruit pulls them with divided by this stiffness, so the held fruit follows the gripper a little before it detaches.
+    burst_strain: compression strain across the grip at which the fruit bursts; bruise_strain: optional lower one at
+    which it is marked damaged ("bruise") without bursting.
+    position_m: fruit centre at rest, world frame (default: the workspace centre, 15 cm up; the task spec sets it).
+    stem_direction: unit vector from the fruit centre towards its stem; the paper pulls up, so the stem points
+    down (0, 0, -1) and the branch holding it is below. pedicel_length_m, pedicel_radius_m, branch_radius_m,
+    branch_length_m: size of the (static, collision-free) pedicel and branch markers, a grape pedicel being 5-15 mm
+    long and 1-2 mm thick (estimate).
+    success_distance_m: how far the detached, held fruit must be from its rest centre for success (the task's motion).
+    drop_distance_m: how far below its rest centre a detached, not held fruit counts as dropped.
+    position_noise_m: uniform noise on the spawn position per axis, drawn from the env's rng (0: deterministic).
+    """
+
+    # The keyword parameters (the env offers them as gym.make overrides; vt_gym.tasks reads this).
+    PARAMETER_NAMES: tuple[str, ...] = (
+        "variety", "mesh_file", "semi_axes_m", "mass_kg", "young_modulus_pa", "poisson_ratio", "damping_s",
+        "friction", "collision_margin_m", "detach_force_n", "stem_stiffness_n_m", "burst_strain", "bruise_strain",
+        "position_m",
+        "stem_direction", "pedicel_length_m", "pedicel_radius_m", "branch_radius_m", "branch_length_m",
+        "success_distance_m", "drop_distance_m", "position_noise_m",
+    )
+
+    def __init__(self, **kwargs: Any) -> None:
+        allowed = set(self.PARAMETER_NAMES)
+        unknown = sorted(set(kwargs) - allowed)
+        if unknown:
+            raise TypeError(f"SoftFruit got unknown parameter(s) {unknown}; allowed: {sorted(allowed)}")
+        variety = kwargs.get("variety", "white_grape")
+        if variety not in VARIETIES:
+            raise ValueError(f"variety must be one of {sorted(VARIETIES)}, got {variety!r}")
+        preset = VARIETIES[variety]
+
+        def pick(key: str, default: Any) -> Any:
+            value = kwargs.get(key)
+            return default if value is None else value
+
+        self.variety: str = variety
+        mesh_file = Path(pick("mesh_file", preset.mesh_file))
+        if not mesh_file.is_absolute() and not mesh_file.is_file():
+            try:
+                mesh_file = asset_path("urdf", "fruits", str(mesh_file))  # a bare name means a shipped mesh
+            except FileNotFoundError:
+                raise ValueError(f"mesh_file {str(mesh_file)!r} is neither a file nor a mesh in urdf/fruits/") from None
+        self.mesh_file: Path = mesh_file
+        self.semi_axes_m: tuple[float, float, float] = self._vector3("semi_axes_m", pick("semi_axes_m",
+                                                                                       preset.semi_axes_m))
+        for axis in self.semi_axes_m:
+            if not _SEMI_AXIS_RANGE_M[0] <= axis <= _SEMI_AXIS_RANGE_M[1]:
+                raise ValueError(f"semi_axes_m must each be in [{_SEMI_AXIS_RANGE_M[0]}, {_SEMI_AXIS_RANGE_M[1]}] m, "
+                                 f"got {self.semi_axes_m}")
+        values = {
+            "mass_kg": pick("mass_kg", preset.mass_kg),
+            "young_modulus_pa": pick("young_modulus_pa", preset.young_modulus_pa),
+            "poisson_ratio": pick("poisson_ratio", preset.poisson_ratio),
+            "damping_s": pick("damping_s", preset.damping_s),
+            "friction": pick("friction", preset.friction),
+            "collision_margin_m": pick("collision_margin_m", 0.001),
+            "detach_force_n": pick("detach_force_n", preset.detach_force_n),
+            "stem_stiffness_n_m": pick("stem_stiffness_n_m", preset.stem_stiffness_n_m),
+            "burst_strain": pick("burst_strain", preset.burst_strain),
+            "pedicel_length_m": pick("pedicel_length_m", 0.010),
+            "pedicel_radius_m": pick("pedicel_radius_m", 0.0008),
+            "branch_radius_m": pick("branch_radius_m", 0.004),
+            "branch_length_m": pick("branch_length_m", 0.08),
+            "success_distance_m": pick("success_distance_m", 0.03),
+            "drop_distance_m": pick("drop_distance_m", 0.03),
+            "position_noise_m": pick("position_noise_m", 0.0),
+        }
+        for key, value in values.items():
+            lo, hi = _RANGES[key]
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+                    or not lo <= value <= hi:
+                raise ValueError(f"{key} must be a number in [{lo}, {hi}], got {value!r}")
+            values[key] = float(value)
+        self.mass_kg = values["mass_kg"]
+        self.young_modulus_pa = values["young_modulus_pa"]
+        self.poisson_ratio = values["poisson_ratio"]
+        self.damping_s = values["damping_s"]
+        self.friction = values["friction"]
+        self.collision_margin_m = values["collision_margin_m"]
+        self.detach_force_n = values["detach_force_n"]
+        self.stem_stiffness_n_m = values["stem_stiffness_n_m"]
+        self.burst_strain = values["burst_strain"]
+        self.pedicel_length_m = values["pedicel_length_m"]
+        self.pedicel_radius_m = values["pedicel_radius_m"]
+        self.branch_radius_m = values["branch_radius_m"]
+        self.branch_length_m = values["branch_length_m"]
+        self.success_distance_m = values["success_distance_m"]
+        self.drop_distance_m = values["drop_distance_m"]
+        self.position_noise_m = values["position_noise_m"]
+        bruise = kwargs.get("bruise_strain")
+        if bruise is not None and (isinstance(bruise, bool) or not isinstance(bruise, (int, float))
+                                   or not 0.0 < bruise < self.burst_strain):
+            raise ValueError(f"bruise_strain must be None or a number in (0, burst_strain={self.burst_strain}), "
+                             f"got {bruise!r}")
+        self.bruise_strain: float | None = None if bruise is None else float(bruise)
+        self.position_m = np.asarray(self._vector3("position_m", pick("position_m", (0.0, 0.0, 0.15))))
+        stem = np.asarray(self._vector3("stem_direction", pick("stem_direction", (0.0, 0.0, -1.0))))
+        if np.linalg.norm(stem) < 1e-9:
+            raise ValueError("stem_direction must be a non-zero vector")
+        self.stem_direction = stem / np.linalg.norm(stem)
+        if not self.mesh_file.is_file():
+            raise ValueError(f"mesh_file {str(self.mesh_file)!r} does not exist")
+        self.body_id: int = -1
+        self._client: BulletClient | None = None
+        self._reset_state()
+
+    @staticmethod
+    def _vector3(name: str, value: Any) -> tuple[float, float, float]:
+        try:
+            vec = tuple(float(v) for v in value)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be three numbers, got {value!r}") from None
+        if len(vec) != 3 or not all(math.isfinite(v) for v in vec):
+            raise ValueError(f"{name} must be three finite numbers, got {value!r}")
+        return vec  # type: ignore[return-value]
+
+    def _reset_state(self) -> None:
+        self.detached = False
+        self.damaged = False
+        self.damage_cause = ""
+        self.unstable = False
+        self.unstable_cause = ""
+        self.success = False
+        self.dropped = False
+        self.held = False
+        self.squeeze_force_n = 0.0
+        self.peak_squeeze_force_n = 0.0
+        self.stem_tension_n = 0.0
+        self.peak_stem_tension_n = 0.0
+        self.compression_strain = 0.0
+        self.peak_compression_strain = 0.0
+        self.deformation_m = 0.0
+        self._closing_axis = np.array([0.0, 1.0, 0.0])
+        self._closing_axis_in = self._closing_axis.copy()
+        self._rest_extent_m = 2.0 * self.semi_axes_m[1]  # until spawn measures the mesh
+        self._nodes_m: np.ndarray | None = None
+        self._anchor_ids: list[int] = []
+
+    # ----------------------------------------------------------------------------------------------------- spawn
+    def spawn(self, client: BulletClient, rng: np.random.Generator) -> None:
+        """Load the fruit, anchor its stem and core to the world, add the pedicel and branch markers.
+
+        Call after the world was reset with RESET_USE_DEFORMABLE_WORLD (soft bodies are not restored by
+        restoreState, so every episode spawns a new fruit).
+        """
+        self._client = client
+        self._reset_state()
+        time_step_s = float(client.getPhysicsEngineParameters()["fixedTimeStep"])
+        if self.damping_s < 0.5 * time_step_s:
+            raise ValueError(f"damping_s must be >= time_step/2 = {0.5 * time_step_s:.5f} s for a stable FEM "
+                             f"(Bullet integrates elasticity explicitly), got {self.damping_s}")
+        centre = self.position_m.copy()
+        if self.position_noise_m > 0.0:
+            centre = centre + rng.uniform(-self.position_noise_m, self.position_noise_m, size=3)
+        vtk_path, mesh = _mesh_for(self.mesh_file, self.semi_axes_m)
+        mu, lam = _lame_for_bullet(self.young_modulus_pa, self.poisson_ratio)
+        with _quiet_c_stdout():
+            self.body_id = client.loadSoftBody(
+                str(vtk_path), basePosition=centre.tolist(), mass=self.mass_kg, useNeoHookean=1, NeoHookeanMu=mu,
+                NeoHookeanLambda=lam, NeoHookeanDamping=self.damping_s, useSelfCollision=0, useFaceContact=0,
+                frictionCoeff=self.friction, collisionMargin=self.collision_margin_m)
+        if self.body_id < 0:
+            raise RuntimeError(f"loadSoftBody failed for {vtk_path}; is the world a deformable one?")
+        client.addUserData(self.body_id, "young_modulus_pa", str(self.young_modulus_pa))
+        client.addUserData(self.body_id, "poisson_ratio", str(self.poisson_ratio))
+        nodes = self._read_nodes()
+        self._rest_nodes_m = nodes.copy()
+        self._rest_centre_m = nodes.mean(axis=0)
+        self._settled_centre_m = self._rest_centre_m.copy()
+        self._rest_box_diag_m = float(np.linalg.norm(nodes.max(axis=0) - nodes.min(axis=0)))
+        self._tets = mesh.tets
+        # Anchored: the stem node (furthest along the stem direction, the mesh's pole for an axis-aligned stem) and the
+        # centre node, standing for the pedicel's brush / the fruit's vascular core running into the fruit. One node
+        # alone is a ball joint: the fruit tipped over on it within seconds (6 mm in 6 s).
+        reach = (nodes - self._rest_centre_m) @ self.stem_direction
+        stem_nodes = np.nonzero(reach >= reach.max() - 1e-9)[0]
+        centre_node = int(np.argmin(np.linalg.norm(nodes - self._rest_centre_m, axis=1)))
+        anchored = np.unique(np.append(stem_nodes, centre_node))
+        self._anchored = anchored
+        self._anchor_ids = [int(client.createSoftBodyAnchor(self.body_id, int(i), -1, -1)) for i in anchored]
+        self._reaction = _AnchorReaction(nodes, mesh.tets, anchored, mu, lam, self.mass_kg / len(nodes))
+        self._anchor_rest_m = nodes[anchored].copy()
+        self._stem_offset_m = np.zeros(3)
+        # Relaxation gain of the kinematic pedicel: the anchor step is stable while gain * (1 + K / k) < 2, K the
+        # fruit's stiffness against moving its anchors; 10 E a is a generous bound on K (a the mean semi-axis).
+        stiffness_bound = 10.0 * self.young_modulus_pa * float(np.mean(self.semi_axes_m))
+        self._stem_gain = 0.5 / (1.0 + stiffness_bound / self.stem_stiffness_n_m)
+        params = client.getPhysicsEngineParameters()
+        self._gravity = np.array([params["gravityAccelerationX"], params["gravityAccelerationY"],
+                                  params["gravityAccelerationZ"]])
+        g_norm = float(np.linalg.norm(self._gravity))
+        self._down = self._gravity / g_norm if g_norm > 0 else self.stem_direction.copy()
+        self._rest_extent_m = self.rest_diameter_along(self._closing_axis)
+        self._lateral_limit_sq = max(self.semi_axes_m) ** 2
+        self._add_markers(client, nodes[stem_nodes].mean(axis=0))
+        self._nodes_m = nodes
+
+    def _add_markers(self, client: BulletClient, stem_point_m: np.ndarray) -> None:
+        """Static, collision-free pedicel and branch bodies: the scene a camera (or a person) sees."""
+        quat = _quat_z_to(self.stem_direction)
+        pedicel_centre = stem_point_m + self.stem_direction * (self.pedicel_length_m / 2.0)
+        vis = client.createVisualShape(pybullet.GEOM_CYLINDER, radius=self.pedicel_radius_m,
+                                       length=self.pedicel_length_m, rgbaColor=[0.45, 0.6, 0.25, 1.0])
+        self.pedicel_id = client.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=vis,
+                                                 basePosition=pedicel_centre.tolist(), baseOrientation=quat)
+        branch_centre = stem_point_m + self.stem_direction * (self.pedicel_length_m + self.branch_radius_m)
+        # The branch runs across the stem, along the world axis most perpendicular to it.
+        across = np.eye(3)[int(np.argmin(np.abs(self.stem_direction)))]
+        across = across - (across @ self.stem_direction) * self.stem_direction
+        vis = client.createVisualShape(pybullet.GEOM_CYLINDER, radius=self.branch_radius_m,
+                                       length=self.branch_length_m, rgbaColor=[0.4, 0.3, 0.2, 1.0])
+        self.branch_id = client.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=vis,
+                                                basePosition=branch_centre.tolist(),
+                                                baseOrientation=_quat_z_to(across / np.linalg.norm(across)))
+
+    def _read_nodes(self) -> np.ndarray:
+        assert self._client is not None
+        _, verts = self._client.getMeshData(self.body_id, flags=pybullet.MESH_DATA_SIMULATION_MESH)
+        return np.array(verts, dtype=float)
+
+    def mark_rest(self) -> None:
+        """Called by the env after its settling steps: the sagged centre becomes the reference for moved/dropped.
+
+        The FEM reference (undeformed nodes, rest diameters) stays the spawn-time mesh.
+        """
+        if self._client is not None and not self.unstable:
+            nodes = self._read_nodes()
+            if self._check_stable(nodes):
+                self._nodes_m = nodes
+                self._settled_centre_m = nodes.mean(axis=0)
+
+    # ----------------------------------------------------------------------------------------------- accessors
+    def grasp_point(self) -> np.ndarray:
+        """The fruit centre (current centroid once spawned)."""
+        if self._nodes_m is None:
+            return self.position_m.copy()
+        return self._nodes_m.mean(axis=0)
+
+    def rest_diameter_along(self, axis: np.ndarray) -> float:
+        """Extent of the undeformed fruit along a world axis, metres."""
+        a = np.asarray(axis, dtype=float)
+        a = a / np.linalg.norm(a)
+        proj = (self._rest_nodes_m - self._rest_centre_m) @ a
+        return float(proj.max() - proj.min())
+
+    @property
+    def rest_diameter_m(self) -> float:
+        """Rest extent along the last closing axis seen (world y before the first grip reading)."""
+        return self._rest_extent_m
+
+    def current_strain(self, axis: np.ndarray | None = None) -> float:
+        """Compression strain along ``axis`` (default: the last closing axis): 1 - extent / rest extent."""
+        a = self._closing_axis if axis is None else np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+        if self._nodes_m is None:
+            return 0.0
+        proj = self._nodes_m @ a
+        return 1.0 - float(proj.max() - proj.min()) / self.rest_diameter_along(a)
+
+    def nodes_m(self) -> np.ndarray:
+        """Current positions of the simulation-mesh nodes (N, 3), metres (a copy)."""
+        return np.array(self._nodes_m, dtype=float) if self._nodes_m is not None else np.zeros((0, 3))
+
+    # --------------------------------------------------------------------------------------------- per substep
+    def on_physics_step(self, grip: GripState, dt: float) -> None:
+        """Read the mesh and update stem load, detachment, compression, damage, held/success/dropped, stability.
+
+        Every physics step, all checks: about 55 us with the 27-node mesh (getMeshData 3 us, resetMeshData and the
+        stem force while attached), against about 100-230 us for Bullet's step of the fruit in contact.
+        """
+        if self._client is None or self.unstable:
+            return
+        nodes = self._read_nodes()
+        if not self._check_stable(nodes):
+            return
+        self._nodes_m = nodes
+        axis = np.asarray(grip.closing_axis, dtype=float)
+        norm = math.sqrt(float(axis @ axis))
+        if norm > 1e-9 and not np.array_equal(axis, self._closing_axis_in):
+            self._closing_axis_in = axis.copy()
+            self._closing_axis = axis / norm
+            self._rest_extent_m = self.rest_diameter_along(self._closing_axis)
+        forces = np.asarray(grip.normal_forces_n, dtype=float)
+        self.squeeze_force_n = float(forces.mean()) if forces.size else 0.0
+        self.peak_squeeze_force_n = max(self.peak_squeeze_force_n, self.squeeze_force_n)
+
+        if not self.detached:
+            self._move_stem(nodes)
+            if self.stem_tension_n > self.detach_force_n:
+                for anchor in self._anchor_ids:
+                    self._client.removeConstraint(anchor)
+                self._anchor_ids = []
+                self.detached = True
+                self.stem_tension_n = 0.0
+
+        proj = nodes @ self._closing_axis
+        strain = 1.0 - float(proj.max() - proj.min()) / self._rest_extent_m
+        self.compression_strain = strain
+        self.peak_compression_strain = max(self.peak_compression_strain, strain)
+        self.deformation_m = strain * self._rest_extent_m
+        if strain > self.burst_strain and not self.damage_cause.startswith("burst"):
+            self.damaged = True
+            self.damage_cause = f"burst: compression strain {strain:.3f} > limit {self.burst_strain:.3f}"
+        elif self.bruise_strain is not None and strain > self.bruise_strain and not self.damaged:
+            self.damaged = True
+            self.damage_cause = f"bruise: compression strain {strain:.3f} > limit {self.bruise_strain:.3f}"
+
+        centre = nodes.mean(axis=0)
+        self.held = self._between_fingers(centre, grip) and (
+            (forces.size == 2 and float(forces.min()) > _HELD_FORCE_N) or strain > _HELD_STRAIN)
+        if self.detached:
+            offset = centre - self._settled_centre_m
+            if self.held and math.sqrt(float(offset @ offset)) >= self.success_distance_m:
+                self.success = True
+            if not self.held and float(offset @ self._down) > self.drop_distance_m:
+                self.dropped = True
+
+    def _move_stem(self, nodes: np.ndarray) -> None:
+        """Pedicel compliance: relax the anchored nodes towards where the stem spring balances the fruit's pull.
+
+        The anchors are world-fixed (infinite-mass) nodes, moved kinematically with resetMeshData; the tension the
+        stem carries is that of the spring, k * offset, along the stem (> 0: it pulls the fruit back).
+        """
+        assert self._client is not None
+        pull_on_stem = -self._reaction(nodes, self._gravity)
+        target = pull_on_stem / self.stem_stiffness_n_m
+        self._stem_offset_m = self._stem_offset_m + self._stem_gain * (target - self._stem_offset_m)
+        nodes[self._anchored] = self._anchor_rest_m + self._stem_offset_m
+        self._client.resetMeshData(self.body_id, vertices=nodes.tolist())
+        self.stem_tension_n = -self.stem_stiffness_n_m * float(self._stem_offset_m @ self.stem_direction)
+        self.peak_stem_tension_n = max(self.peak_stem_tension_n, self.stem_tension_n)
+
+    def _between_fingers(self, centre: np.ndarray, grip: GripState) -> bool:
+        """Fruit centre between the two gel centres along the closing axis, and not beside them."""
+        gels = np.asarray(grip.finger_positions, dtype=float)
+        if gels.shape != (2, 3):
+            return False
+        span = gels[1] - gels[0]
+        length = math.sqrt(float(span @ span))
+        if length < 1e-9:
+            return False
+        rel = centre - gels[0]
+        s = float(rel @ span) / length
+        lateral_sq = float(rel @ rel) - s * s
+        return 0.0 < s < length and lateral_sq < self._lateral_limit_sq
+
+    def _check_stable(self, nodes: np.ndarray) -> bool:
+        """NaN, runaway or inverted mesh -> unstable (latched). The distance test uses the bounding box's far corner."""
+        cause = ""
+        hi, lo = nodes.max(axis=0), nodes.min(axis=0)
+        far = np.maximum(hi - self._rest_centre_m, self._rest_centre_m - lo)
+        if nodes.shape != self._rest_nodes_m.shape or not (np.isfinite(hi).all() and np.isfinite(lo).all()):
+            cause = "non-finite node positions"
+        elif float(far @ far) > _UNSTABLE_DISTANCE_M**2:
+            cause = f"the mesh reached more than {_UNSTABLE_DISTANCE_M} m from its rest centre"
+        elif float((hi - lo) @ (hi - lo)) > (_UNSTABLE_BOX_GROWTH * self._rest_box_diag_m) ** 2:
+            cause = f"bounding box grew more than {_UNSTABLE_BOX_GROWTH}x"
+        else:
+            t = self._tets
+            x0 = nodes[t[:, 0]]
+            a, b, c = nodes[t[:, 1]] - x0, nodes[t[:, 2]] - x0, nodes[t[:, 3]] - x0
+            det = (a[:, 0] * (b[:, 1] * c[:, 2] - b[:, 2] * c[:, 1]) - a[:, 1] * (b[:, 0] * c[:, 2] - b[:, 2] * c[:, 0])
+                   + a[:, 2] * (b[:, 0] * c[:, 1] - b[:, 1] * c[:, 0]))
+            if float(det.min()) <= 0.0:
+                cause = "an inverted tetrahedron"
+        if cause:
+            self.unstable = True
+            self.unstable_cause = cause
+            return False
+        return True
+
+    def status(self) -> ObjectStatus:
+        """Events and measurements for the task's success test and the env's info."""
+        return ObjectStatus(
+            success=self.success and not self.unstable,
+            damaged=self.damaged,
+            damage_cause=self.damage_cause,
+            dropped=self.dropped,
+            unstable=self.unstable,
+            squeeze_force_n=self.squeeze_force_n,
+            peak_squeeze_force_n=self.peak_squeeze_force_n,
+            compression_strain=self.compression_strain,
+            extra={
+                "detached": float(self.detached),
+                "held": float(self.held),
+                "stem_tension_n": self.stem_tension_n,
+                "peak_stem_tension_n": self.peak_stem_tension_n,
+                "peak_compression_strain": self.peak_compression_strain,
+                "deformation_m": self.deformation_m,
+                "rest_diameter_m": self.rest_diameter_m,
+            },
+        )
+
+
+def _quat_z_to(direction: np.ndarray) -> list[float]:
+    """Quaternion (x, y, z, w) rotating +z onto a unit vector (cylinders are built along z)."""
+    z = np.array([0.0, 0.0, 1.0])
+    d = np.asarray(direction, dtype=float)
+    axis = np.cross(z, d)
+    s = float(np.linalg.norm(axis))
+    c = float(z @ d)
+    if s < 1e-9:
+        return [0.0, 0.0, 0.0, 1.0] if c > 0 else [1.0, 0.0, 0.0, 0.0]
+    axis = axis / s
+    half = math.atan2(s, c) / 2.0
+    return [*(axis * math.sin(half)).tolist(), math.cos(half)]
