@@ -15,6 +15,7 @@ import pytest
 from pybullet_utils.bullet_client import BulletClient
 
 from vt_gym.tactile import DigitConfig, DigitSensor, TactileFrame
+from vt_gym.tactile.bench import icosphere
 
 PX_M = 0.024 / 320  # default pixel pitch at 320x240 (0.075 mm)
 
@@ -126,30 +127,10 @@ def ridged_connector(client: BulletClient, mesh: bool) -> tuple[int, float]:
 
 def write_ball_vtk(path: Path, radius_m: float, subdivisions: int = 1) -> int:
     """Tetrahedral ball: a centre node joined to every triangle of an icosphere, each tet positively oriented."""
-    t = (1.0 + 5.0**0.5) / 2.0
-    v = [np.array(p, float) / np.linalg.norm(p) for p in
-         [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t), (0, -1, -t), (0, 1, -t),
-          (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)]]
-    faces = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4), (11, 10, 2),
-             (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8), (3, 8, 9), (4, 9, 5), (2, 4, 11),
-             (6, 2, 10), (8, 6, 7), (9, 8, 1)]
-    cache: dict[tuple[int, int], int] = {}
-
-    def mid(a: int, b: int) -> int:
-        key = (min(a, b), max(a, b))
-        if key not in cache:
-            m = v[a] + v[b]
-            v.append(m / np.linalg.norm(m))
-            cache[key] = len(v) - 1
-        return cache[key]
-
-    for _ in range(subdivisions):
-        faces = [f for a, b, c in faces for f in
-                 ((a, mid(a, b), mid(c, a)), (b, mid(b, c), mid(a, b)), (c, mid(c, a), mid(b, c)),
-                  (mid(a, b), mid(b, c), mid(c, a)))]
-    nodes = np.vstack([np.zeros(3), np.array(v) * radius_m])
+    v, faces = icosphere(subdivisions)
+    nodes = np.vstack([np.zeros(3), v * radius_m])
     tets = []
-    for a, b, c in faces:
+    for a, b, c in faces.tolist():
         tet = [0, a + 1, b + 1, c + 1]
         e = nodes[tet[1:]] - nodes[0]
         if np.linalg.det(e) < 0:
@@ -421,9 +402,9 @@ def test_mesh_sphere_matches_primitive_sphere(client):
     gel = Gel(client)
     radius = 0.008
     prim = sphere(client, radius)
-    from vt_gym.tactile.bench import _icosphere
+    from vt_gym.tactile.bench import icosphere
 
-    v, f = _icosphere(4)
+    v, f = icosphere(4)
     shape = client.createCollisionShape(pybullet.GEOM_MESH, vertices=(v * radius).tolist(),
                                         indices=f.ravel().tolist(), flags=pybullet.GEOM_FORCE_CONCAVE_TRIMESH)
     mesh = client.createMultiBody(0.0, shape, basePosition=[0, 0, 1.0])
@@ -469,9 +450,9 @@ def test_convex_mesh_hull_matches_primitives(client):
         client.resetBasePositionAndOrientation(body, [0, 0, 1.0], [0, 0, 0, 1])
     assert frames[0].bodies == (hull_box,)
     assert np.abs(frames[0].depth - frames[1].depth).max() < 1e-6
-    from vt_gym.tactile.bench import _icosphere
+    from vt_gym.tactile.bench import icosphere
 
-    v, _ = _icosphere(3)
+    v, _ = icosphere(3)
     radius = 0.008
     hull_ball = client.createMultiBody(
         0.0, client.createCollisionShape(pybullet.GEOM_MESH, vertices=(v * radius).tolist()), basePosition=[0, 0, 1])

@@ -29,7 +29,7 @@ HOVER_M = 0.0002
 SLIDE_RADIUS_M = 0.002
 
 
-def _icosphere(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
+def icosphere(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
     """Unit icosphere vertices and outward-wound triangles."""
     t = (1.0 + 5.0**0.5) / 2.0
     verts = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t), (0, -1, -t), (0, 1, -t),
@@ -69,7 +69,7 @@ def _scene(obj: str) -> tuple[BulletClient, int, int]:
         collisionFramePositions=[[0, 0, -0.0015], [0, 0, -0.012]])
     gel = client.createMultiBody(0.0, pad)
     client.changeDynamics(gel, -1, contactStiffness=3000.0, contactDamping=30.0)
-    v, f = _icosphere(3)
+    v, f = icosphere(3)
     if obj == "mesh_sphere":
         shape = client.createCollisionShape(pybullet.GEOM_MESH, vertices=(v * SPHERE_RADIUS_M).tolist(),
                                             indices=f.ravel().tolist(), flags=pybullet.GEOM_FORCE_CONCAVE_TRIMESH)
