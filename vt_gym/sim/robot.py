@@ -124,6 +124,7 @@ class PandaDigit:
         self._configure_collisions_and_contacts()
         self.width_target_m = MAX_WIDTH_M
         self.ee_target_m = np.zeros(3)
+        self._commanded_target: np.ndarray | None = None
 
     def _configure_collisions_and_contacts(self) -> None:
         c, p = self.client, self.params
@@ -162,6 +163,7 @@ class PandaDigit:
             c.resetJointState(self.body_id, j, width_m / 2.0)
         self.ee_target_m = np.asarray(ee_position_m, dtype=float).copy()
         self.width_target_m = float(width_m)
+        self._commanded_target = None
         self.command_arm()
 
     def _ik(self, position: np.ndarray) -> list[float]:
@@ -180,7 +182,13 @@ class PandaDigit:
         return list(q[:7])
 
     def command_arm(self) -> None:
-        """Joint position targets from IK of the Cartesian target; called once per control step."""
+        """Joint position targets from IK of the Cartesian target; called once per control step.
+
+        While the target stays where it was (holding, closing, tightening) the joint targets stand as they are.
+        """
+        if self._commanded_target is not None and np.array_equal(self._commanded_target, self.ee_target_m):
+            return
+        self._commanded_target = np.array(self.ee_target_m, dtype=float)
         q = self._ik(self.ee_target_m)
         self.client.setJointMotorControlArray(
             self.body_id,
