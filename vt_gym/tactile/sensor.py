@@ -71,6 +71,8 @@ class DigitSensor:
         self.noise = NoiseBank(self.width, self.height, self.config, _as_generator(seed))
         self.last_contact = False
         self.last_frame: TactileFrame | None = None
+        # (patch origin, patch depth, noise-free image, depth image) of the last contact frame rendered
+        self._last_clean: tuple | None = None
 
     @property
     def background(self) -> np.ndarray:
@@ -102,15 +104,27 @@ class DigitSensor:
     def render(self) -> TactileFrame:
         """Measure the contact now and return the frame; updates ``last_contact`` and ``last_frame``."""
         patch = self.geometry.compute()
-        depth = np.zeros((self.height, self.width), np.float32)
         if patch is None:
             base = self.optics.background
+            depth = np.zeros((self.height, self.width), np.float32)
             bodies: tuple[int, ...] = ()
+            self._last_clean = None
         else:
-            smooth = self.optics.smooth(patch.depth)
-            base, block, r0, c0 = self.optics.render(smooth, patch.i0, patch.j0)
-            depth[r0:r0 + block.shape[0], c0:c0 + block.shape[1]] = block
             bodies = patch.bodies
+            last = self._last_clean
+            if (
+                last is not None
+                and last[0] == (patch.i0, patch.j0)
+                and last[1].shape == patch.depth.shape
+                and np.array_equal(last[1], patch.depth)
+            ):
+                base, depth = last[2], last[3].copy()  # the same indentation: only the noise is new
+            else:
+                depth = np.zeros((self.height, self.width), np.float32)
+                smooth = self.optics.smooth(patch.depth)
+                base, block, r0, c0 = self.optics.render(smooth, patch.i0, patch.j0)
+                depth[r0:r0 + block.shape[0], c0:c0 + block.shape[1]] = block
+                self._last_clean = ((patch.i0, patch.j0), patch.depth.copy(), base, depth.copy())
         rgb = self.noise.apply(base)
         self.last_contact = patch is not None
         self.last_frame = TactileFrame(rgb=rgb, depth=depth, contact=self.last_contact, bodies=bodies)
