@@ -8,6 +8,8 @@ import pybullet
 import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
+from vt_gym.sim.quiet import quiet_c_stdout
+
 
 @dataclass(frozen=True)
 class PhysicsConfig:
@@ -29,7 +31,8 @@ class PhysicsConfig:
 
 def make_client(physics: PhysicsConfig) -> BulletClient:
     """A fresh headless world with gravity, a ground plane and the configured stepping."""
-    client = BulletClient(connection_mode=pybullet.DIRECT)
+    with quiet_c_stdout():  # PyBullet prints "argv[0]=" on every connect
+        client = BulletClient(connection_mode=pybullet.DIRECT)
     build_world(client, physics)
     return client
 
