@@ -63,19 +63,23 @@ class _RigidObject:
         return self._status
 
     def _common_step(self, grip: GripState, dt: float) -> np.ndarray:
+        # Plain floats: this runs after every physics substep.
         s = self._status
         pos = self.position()
-        speed = np.linalg.norm(self.client.getBaseVelocity(self.body_id)[0])
-        if not np.all(np.isfinite(pos)) or np.linalg.norm(pos - self._rest) > 2.0 or not speed < MAX_OBJECT_SPEED_M_S:
+        vx, vy, vz = self.client.getBaseVelocity(self.body_id)[0]
+        speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+        offset = math.dist(pos, self._rest)
+        if not offset <= 2.0 or not speed < MAX_OBJECT_SPEED_M_S:  # also catches NaN
             s.unstable = True
             return pos
-        squeeze = float(np.mean(grip.normal_forces_n))
+        left, right = float(grip.normal_forces_n[0]), float(grip.normal_forces_n[1])
+        squeeze = 0.5 * (left + right)
         s.squeeze_force_n = squeeze
         s.peak_squeeze_force_n = max(s.peak_squeeze_force_n, squeeze)
         if squeeze > self.break_force_n and not s.damaged:
             s.damaged = True
             s.damage_cause = f"{self.damage_word}: squeeze force {squeeze:.1f} N > limit {self.break_force_n:.1f} N"
-        held = bool(np.all(grip.normal_forces_n > HELD_FORCE_N))
+        held = left > HELD_FORCE_N and right > HELD_FORCE_N
         self._peak_z = max(self._peak_z, pos[2])
         if self._released and not held and pos[2] < self._peak_z - DROP_DISTANCE_M:
             s.dropped = True
@@ -85,7 +89,7 @@ class _RigidObject:
         if self._was_held and self._unheld_s > LOST_GRASP_S:
             s.dropped = True
         s.extra["held"] = float(held)
-        s.extra["displacement_m"] = float(np.linalg.norm(pos - self._rest))
+        s.extra["displacement_m"] = offset
         return pos
 
 
