@@ -262,3 +262,12 @@ def test_young_modulus_is_published_for_the_tactile_sensor(rig_factory) -> None:
     client, body = rig.client, rig.fruit.body_id
     uid = client.getUserDataId(body, "young_modulus_pa")
     assert float(client.getUserData(uid)) == VARIETIES["black_grape"].young_modulus_pa
+
+
+def test_collision_margin_is_published_for_the_tactile_sensor(rig_factory) -> None:
+    # PyBullet keeps soft nodes one collision margin off the gel; the DIGIT model must know that margin or it sees
+    # no imprint of a fruit resting on it (its default is 0.5 mm, the fruit's 1 mm).
+    rig = rig_factory(variety="white_grape", collision_margin_m=0.0015)
+    client, body = rig.client, rig.fruit.body_id
+    uid = client.getUserDataId(body, "collision_margin_m")
+    assert float(client.getUserData(uid)) == 0.0015

@@ -44,18 +44,23 @@ Known limits, measured (two 18 x 24 mm box fingers, 50 g multibodies on force-li
 * a squeezed fruit (14-26 % strain) from which the gels slide away blows up when a gel's edge passes its contact
   node (reproduced with the box fingers at low friction): slip must be caught before the gels slide ~1 cm.
 * contact forces PyBullet reports for soft contacts are not used here (the robot supplies ``GripState``).
+* gravity on the gripper drags the fruit down (measured in the detach tasks with the Panda): Bullet solves the soft
+  contacts with the gel pad's velocity after gravity (g dt down) and before the arm's motors restore it, so the pad
+  seems to slide down and kinetic friction (mu N) pushes the fruit down onto its stem while it is squeezed (stem
+  tension -1.5 N at 1.5 N grip on the white grape, the berry also yaws ~25 deg) and a 5 mm/s pull cannot lift it.
+  Gravity compensation of the robot's links (an upward force m g on each link before every physics step, as the
+  Franka's controller compensates its weight) removes it: tension stays at the berry's weight (-0.06 N) up to
+  2.5 N grip. With world gravity 0 it vanishes too, so it is the robot's weight, not the fruit's.
+* PyBullet keeps a pressed soft node exactly one collision margin off the gel (1.000 mm measured at 0.1-2.5 N), so
+  a tactile model whose soft imprint is ``margin - distance`` sees nothing of a fruit resting on the gel, however
+  hard it is squeezed; the fruit publishes its margin (user data ``collision_margin_m``) for that model.
 """
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
 import hashlib
 import math
-import os
-import sys
 import tempfile
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -66,6 +71,7 @@ from pybullet_utils.bullet_client import BulletClient
 
 from vt_gym.assets import asset_path
 from vt_gym.sim.objects_base import GripState, ObjectStatus
+from vt_gym.sim.quiet import quiet_c_stdout
 from vt_gym.sim.tetmesh import TetMesh, read_vtk, scaled, write_vtk
 
 
@@ -184,27 +190,6 @@ class _AnchorReaction:
         forces = np.concatenate([-h.sum(axis=2)[:, None, :], np.transpose(h, (0, 2, 1))], axis=1)
         elastic_on_anchored = (forces * self._is_anchored[:, :, None]).sum(axis=(0, 1))
         return -elastic_on_anchored - self._anchored_mass_kg * gravity_m_s2
-
-
-@contextlib.contextmanager
-def _quiet_c_stdout() -> Iterator[None]:
-    """Silence Bullet's printf ("Nodes: ...") on file descriptor 1 while loading a VTK file."""
-    fd = 1
-    try:
-        sys.stdout.flush()
-        saved = os.dup(fd)
-    except (AttributeError, OSError, ValueError):
-        yield
-        return
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), fd)
-            yield
-    finally:
-        with contextlib.suppress(OSError, AttributeError):
-            ctypes.CDLL(None).fflush(None)  # C stdio buffers the text; flush it while fd 1 still goes nowhere
-        os.dup2(saved, fd)
-        os.close(saved)
 
 
 _SCALED_MESH_DIR: Path | None = None
@@ -398,7 +383,7 @@ class SoftFruit:
             centre = centre + rng.uniform(-self.position_noise_m, self.position_noise_m, size=3)
         vtk_path, mesh = _mesh_for(self.mesh_file, self.semi_axes_m)
         mu, lam = _lame_for_bullet(self.young_modulus_pa, self.poisson_ratio)
-        with _quiet_c_stdout():
+        with quiet_c_stdout():
             self.body_id = client.loadSoftBody(
                 str(vtk_path), basePosition=centre.tolist(), mass=self.mass_kg, useNeoHookean=1, NeoHookeanMu=mu,
                 NeoHookeanLambda=lam, NeoHookeanDamping=self.damping_s, useSelfCollision=0, useFaceContact=0,
@@ -407,6 +392,9 @@ class SoftFruit:
             raise RuntimeError(f"loadSoftBody failed for {vtk_path}; is the world a deformable one?")
         client.addUserData(self.body_id, "young_modulus_pa", str(self.young_modulus_pa))
         client.addUserData(self.body_id, "poisson_ratio", str(self.poisson_ratio))
+        # The DIGIT model splats nodes closer than this to its gel (PyBullet keeps soft nodes about one margin off a
+        # rigid surface); without it the sensor assumes its default 0.5 mm and misses nodes resting 1 mm off the gel.
+        client.addUserData(self.body_id, "collision_margin_m", str(self.collision_margin_m))
         nodes = self._read_nodes()
         self._rest_nodes_m = nodes.copy()
         self._rest_centre_m = nodes.mean(axis=0)

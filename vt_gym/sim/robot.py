@@ -115,6 +115,10 @@ class PandaDigit:
         self.gel_links = [links[f"digit_{s}_gel"] for s in SIDES]
         self.pad_links = [links[f"digit_{s}_gel_pad"] for s in SIDES]
         self.housing_links = [links[f"digit_{s}_housing"] for s in SIDES]
+        gravity = client.getPhysicsEngineParameters()["gravityAccelerationZ"]
+        masses = [(j, client.getDynamicsInfo(self.body_id, j)[0]) for j in range(client.getNumJoints(self.body_id))]
+        self._weighted_links = [j for j, m in masses if m > 0.0]
+        self._link_weights_n = [-gravity * m for j, m in masses if m > 0.0]
         # 0.7 x critical damping of the finger's moving mass on the drive stiffness: settles without ringing.
         moving_mass = sum(client.getDynamicsInfo(self.body_id, j)[0] for j in self.finger_joints) / 2
         self._drive_damping = 1.4 * float(np.sqrt(params.finger_drive_stiffness_n_m * moving_mass))
@@ -221,6 +225,19 @@ class PandaDigit:
         c.setJointMotorControlArray(
             self.body_id, self.finger_joints, pybullet.TORQUE_CONTROL, forces=[force + centring, force - centring]
         )
+        self._compensate_gravity()
+
+    def _compensate_gravity(self) -> None:
+        """Hold up every link's weight, as the Franka's controller compensates gravity.
+
+        Without it Bullet solves the contacts with the velocity one step of gravity gives the hand before the arm's
+        motors correct it: the pads then rub downwards on what they hold, pushing a fruit onto its stem at full
+        kinetic friction (measured: -1.5 N of stem tension on a grape squeezed with 1.5 N, 0 with this term).
+        """
+        c = self.client
+        states = c.getLinkStates(self.body_id, self._weighted_links)
+        for link, weight, state in zip(self._weighted_links, self._link_weights_n, states):
+            c.applyExternalForce(self.body_id, link, [0.0, 0.0, weight], state[0], pybullet.WORLD_FRAME)
 
     # ---------------------------------------------------------------- measurements
     def gripper_width_m(self) -> float:

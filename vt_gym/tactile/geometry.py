@@ -62,6 +62,13 @@ Part = tuple[int, int, np.ndarray]  # (i0, j0, depth grid) on the fine sample gr
 # 1 um changes the imprint by at most 0.5 grey level at the renderer's 500 levels/mm, far below the std-7 noise;
 # the error is bounded (the comparison is with the pose the cached result was computed at).
 REUSE_TOLERANCE_M = 1e-6
+# Soft contact (see GelGeometry._soft_depth): a node this close beyond the collision margin counts as touching;
+# contacts within GEL_CONTACT_Z_M of the gel plane press on this gel; the DIGIT gel is nearly incompressible.
+SOFT_TOUCH_M = 5e-5
+GEL_CONTACT_Z_M = 3e-3
+GEL_POISSON = 0.5
+DEFAULT_SOFT_POISSON = 0.4  # fruit tissue, when a soft body does not publish poisson_ratio
+RIGID_MODULUS_PA = 1e9
 REUSE_TOLERANCE_RAD = 1e-5
 
 @dataclass(frozen=True)
@@ -95,6 +102,7 @@ class _BodyInfo:
     margin_m: float  # soft bodies only
     splat_radius_m: float  # soft bodies only; 0 until first seen with nodes
     shapes: dict[int, list[_Shape] | None]  # per link: primitives, or None = needs rays
+    hertz: tuple[float, float, float] | None = None  # soft: (total compliance 1/E*, gel share, radius m), lazily
 
 
 class GelGeometry:
@@ -439,7 +447,15 @@ class GelGeometry:
 
     # ------------------------------------------------------------------------------------------------ soft
     def _soft_depth(self, origin: np.ndarray, rot: np.ndarray, body: int) -> Part | None:
-        """Splat the simulation-mesh nodes pressed towards/through the gel plane onto the fine grid."""
+        """Splat the simulation-mesh nodes pressed towards/through the gel plane onto the fine grid.
+
+        PyBullet holds a pressed soft node one collision margin off a rigid surface whatever the force, so the
+        nodes alone would leave no imprint. Nodes touching the gel (within the margin plus SOFT_TOUCH_M) therefore
+        also carry the gel's share of a Hertz contact under the measured normal force F: contact radius
+        a = (3 F R / (4 E*))^(1/3), approach a^2 / R, split between fruit and gel in proportion to their
+        compliances (1 - nu^2) / E (the gel incompressible, nu = 0.5). The force alone is not trusted for the
+        shape: the footprint stays that of the nodes.
+        """
         cfg = self.config
         info = self._info[body]
         _, verts = self.client.getMeshData(body, -1, flags=pybullet.MESH_DATA_SIMULATION_MESH)
@@ -451,15 +467,24 @@ class GelGeometry:
             return None
         if info.splat_radius_m <= 0.0:
             info.splat_radius_m = cfg.soft_splat_radius_m or 0.6 * _median_spacing(nodes)
+        if info.hertz is None:
+            info.hertz = self._hertz_terms(body, nodes)
         rs = info.splat_radius_m
         local = (nodes - origin) @ rot
         hx, hy = cfg.sensing_width_m / 2, cfg.sensing_height_m / 2
         sel = (np.abs(local[:, 0]) <= hx + rs) & (np.abs(local[:, 1]) <= hy + rs)
-        sel &= (local[:, 2] < info.margin_m) & (local[:, 2] > self.z_from - info.margin_m)
+        sel &= (local[:, 2] < info.margin_m + SOFT_TOUCH_M) & (local[:, 2] > self.z_from - info.margin_m)
         if not sel.any():
             return None
         pts = local[sel]
-        h = np.minimum(info.margin_m - pts[:, 2], cfg.gel_thickness_m) * info.scale
+        compliance, gel_share, radius = info.hertz
+        force = self._normal_force_on_gel(body, origin, rot)
+        approach = (0.75 * force * radius * compliance) ** (2.0 / 3.0) / radius
+        touching = pts[:, 2] < info.margin_m + SOFT_TOUCH_M
+        h = np.maximum(info.margin_m - pts[:, 2], 0.0) * info.scale + gel_share * approach * touching
+        h = np.minimum(h, cfg.gel_thickness_m)
+        if not (h > 0).any():
+            return None
         j0 = int(np.searchsorted(self.xs, pts[:, 0].min() - rs))
         j1 = int(np.searchsorted(self.xs, pts[:, 0].max() + rs, side="right"))
         i0 = int(np.searchsorted(self.ys, pts[:, 1].min() - rs))
@@ -478,6 +503,27 @@ class GelGeometry:
         if not depth.any():
             return None
         return i0, j0, depth.astype(np.float32)
+
+    def _hertz_terms(self, body: int, nodes: np.ndarray) -> tuple[float, float, float]:
+        """(1/E*, the gel's share of the approach, the fruit's radius) from the body's published material."""
+        e_obj = _user_float(self.client, body, "young_modulus_pa") or RIGID_MODULUS_PA
+        nu_obj = _user_float(self.client, body, "poisson_ratio")
+        nu_obj = DEFAULT_SOFT_POISSON if nu_obj is None else nu_obj
+        c_obj = (1.0 - nu_obj**2) / e_obj
+        c_gel = (1.0 - GEL_POISSON**2) / self.config.gel_young_modulus_pa
+        distances = np.sort(np.linalg.norm(nodes - nodes.mean(axis=0), axis=1))
+        radius = float(distances[len(distances) // 2:].mean())  # the outer half: surface nodes
+        return c_obj + c_gel, c_gel / (c_obj + c_gel), radius
+
+    def _normal_force_on_gel(self, body: int, origin: np.ndarray, rot: np.ndarray) -> float:
+        """Normal force (N) ``body`` exerts on this gel: its contacts with the sensor's body on the gel surface."""
+        cfg = self.config
+        force = 0.0
+        for cp in self.client.getContactPoints(bodyA=self.body, bodyB=body):
+            x, y, z = (np.asarray(cp[5]) - origin) @ rot
+            if abs(x) <= cfg.sensing_width_m / 2 and abs(y) <= cfg.sensing_height_m / 2 and abs(z) <= GEL_CONTACT_Z_M:
+                force += max(cp[9], 0.0)
+        return force
 
     # ------------------------------------------------------------------------------------------------ helpers
     def _body_info(self, body: int) -> _BodyInfo:

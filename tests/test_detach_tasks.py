@@ -1,0 +1,32 @@
+"""The paper's controller on the FEM detach tasks: the grapes come off their pedicels without bursting."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_paper_controller_tasks import run_baseline
+
+GRAPES = ["vt_gym/DetachWhiteGrape-v0", "vt_gym/DetachBlackGrape-v0"]
+
+
+@pytest.mark.parametrize("env_id", GRAPES)
+def test_baseline_detaches_the_grape_without_damage(env_id):
+    info, policy = run_baseline(env_id, seed=0)
+    assert info["success"], info
+    assert not info["damaged"] and not info["unstable"] and not info["dropped"]
+    assert info["object"]["detached"] == 1.0
+    assert policy.slip_count >= 1  # a grape softer than the gel needs at least one tightening to come off
+
+
+@pytest.mark.slow
+def test_black_grape_needs_more_tightening_than_white():
+    """Paper Table I: black grape 2.67 slips, 18.5 % compression; white 1.33 slips, 13.8 %."""
+    slips, compression = {}, {}
+    for env_id in GRAPES:
+        runs = [run_baseline(env_id, seed) for seed in range(3)]
+        assert all(info["success"] and not info["damaged"] for info, _ in runs), env_id
+        slips[env_id] = np.mean([policy.slip_count for _, policy in runs])
+        compression[env_id] = np.mean([info["compression_pct"] for info, _ in runs])
+    white, black = GRAPES
+    assert slips[black] > slips[white], slips
+    assert compression[black] > compression[white], compression
