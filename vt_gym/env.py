@@ -15,7 +15,7 @@ from gymnasium import spaces
 
 from vt_gym.sim.objects_base import GripState, ObjectStatus, SceneObject
 from vt_gym.sim.robot import MAX_WIDTH_M, PandaDigit
-from vt_gym.sim.world import build_world, make_client
+from vt_gym.sim.world import bound, build_world, make_client
 from vt_gym.tasks import TaskSpec, load_task
 
 WORKSPACE_LOW = np.array([-0.3, -0.3, 0.005])
@@ -59,6 +59,7 @@ class TactileManipulationEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
         self.observation_space = spaces.Dict(self._observation_spaces())
         self.client = make_client(self.task.physics)
+        self._step_simulation = bound(self.client, "stepSimulation")
         self._closed = False
         self.robot: PandaDigit | None = None
         self.object: SceneObject | None = None
@@ -146,9 +147,10 @@ class TactileManipulationEnv(gym.Env):
         robot.command_arm()
         before = self._object_position()
         dt = self.task.physics.time_step_s
+        step_simulation = self._step_simulation
         for _ in range(self.task.physics.substeps):
             robot.drive_gripper()
-            self.client.stepSimulation()
+            step_simulation()
             self._grip = self._measure_grip()
             self.object.on_physics_step(self._grip, dt)
         self._check_unstable()

@@ -15,6 +15,7 @@ from pybullet_utils.bullet_client import BulletClient
 
 from vt_gym.params import build_dataclass, check_positive, check_range
 from vt_gym.sim.objects_base import GripState, ObjectStatus
+from vt_gym.sim.world import bound
 
 HELD_FORCE_N = 0.05  # a finger "holds" when its normal force exceeds this; well below any grip the tasks need
 SATURATION = 0.98  # a holding constraint at 98 % of its force cap is sliding
@@ -42,6 +43,8 @@ class _RigidObject:
 
     def _start(self, client: BulletClient) -> None:
         self.client = client
+        self._base_pose = bound(client, "getBasePositionAndOrientation")
+        self._base_velocity = bound(client, "getBaseVelocity")
         self.mark_rest()
 
     def mark_rest(self) -> None:
@@ -54,7 +57,7 @@ class _RigidObject:
         self._released = False
 
     def position(self) -> np.ndarray:
-        return np.array(self.client.getBasePositionAndOrientation(self.body_id)[0])
+        return np.array(self._base_pose(self.body_id)[0])
 
     def displacement_m(self) -> np.ndarray:
         return self.position() - self._rest
@@ -66,7 +69,7 @@ class _RigidObject:
         # Plain floats: this runs after every physics substep.
         s = self._status
         pos = self.position()
-        vx, vy, vz = self.client.getBaseVelocity(self.body_id)[0]
+        vx, vy, vz = self._base_velocity(self.body_id)[0]
         speed = math.sqrt(vx * vx + vy * vy + vz * vz)
         offset = math.dist(pos, self._rest)
         if not offset <= 2.0 or not speed < MAX_OBJECT_SPEED_M_S:  # also catches NaN

@@ -22,6 +22,7 @@ import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
 from vt_gym.assets import asset_path
+from vt_gym.sim.world import bound
 
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
@@ -118,6 +119,11 @@ class PandaDigit:
         gravity = client.getPhysicsEngineParameters()["gravityAccelerationZ"]
         masses = [(j, client.getDynamicsInfo(self.body_id, j)[0]) for j in range(client.getNumJoints(self.body_id))]
         self._weighted_links = [j for j, m in masses if m > 0.0]
+        self._apply_force = bound(client, "applyExternalForce")
+        self._link_states = bound(client, "getLinkStates")
+        self._joint_states = bound(client, "getJointStates")
+        self._motor_array = bound(client, "setJointMotorControlArray")
+        self._contact_points = bound(client, "getContactPoints")
         self._link_weights_n = [-gravity * m for j, m in masses if m > 0.0]
         # 0.7 x critical damping of the finger's moving mass on the drive stiffness: settles without ringing.
         moving_mass = sum(client.getDynamicsInfo(self.body_id, j)[0] for j in self.finger_joints) / 2
@@ -215,14 +221,14 @@ class PandaDigit:
         both press with the same force, as a single motor through a differential would. (A stiff gear constraint
         made the leading finger shove light objects aside before the other arrived.)
         """
-        c, p = self.client, self.params
-        states = c.getJointStates(self.body_id, self.finger_joints)
+        p = self.params
+        states = self._joint_states(self.body_id, self.finger_joints)
         width = states[0][0] + states[1][0]
         velocity = 0.5 * (states[0][1] + states[1][1])
         force = p.finger_drive_stiffness_n_m * (self.width_target_m - width) / 2.0 - self._drive_damping * velocity
         force = min(p.max_finger_force_n, max(-p.max_finger_force_n, force))
         centring = FINGER_CENTRING_N_M * (states[1][0] - states[0][0])
-        c.setJointMotorControlArray(
+        self._motor_array(
             self.body_id, self.finger_joints, pybullet.TORQUE_CONTROL, forces=[force + centring, force - centring]
         )
         self._compensate_gravity()
@@ -234,15 +240,14 @@ class PandaDigit:
         motors correct it: the pads then rub downwards on what they hold, pushing a fruit onto its stem at full
         kinetic friction (measured: -1.5 N of stem tension on a grape squeezed with 1.5 N, 0 with this term).
         """
-        c = self.client
-        states = c.getLinkStates(self.body_id, self._weighted_links)
+        states = self._link_states(self.body_id, self._weighted_links)
         for link, weight, state in zip(self._weighted_links, self._link_weights_n, states):
-            c.applyExternalForce(self.body_id, link, [0.0, 0.0, weight], state[0], pybullet.WORLD_FRAME)
+            self._apply_force(self.body_id, link, [0.0, 0.0, weight], state[0], pybullet.WORLD_FRAME)
 
     # ---------------------------------------------------------------- measurements
     def gripper_width_m(self) -> float:
         """Measured gel-to-gel distance (the finger joint positions add up to it by construction of the URDF)."""
-        return float(sum(state[0] for state in self.client.getJointStates(self.body_id, self.finger_joints)))
+        return float(sum(state[0] for state in self._joint_states(self.body_id, self.finger_joints)))
 
     def ee_position_m(self) -> np.ndarray:
         return np.array(self.client.getLinkState(self.body_id, self.ee_link, computeForwardKinematics=True)[4])
@@ -259,7 +264,7 @@ class PandaDigit:
         """Per-finger normal force (N) on ``other_body`` and the total contact force vector (N) the fingers feel."""
         normal = np.zeros(2)
         total = np.zeros(3)
-        for cp in self.client.getContactPoints(bodyA=self.body_id, bodyB=other_body):
+        for cp in self._contact_points(bodyA=self.body_id, bodyB=other_body):
             side = self._finger_of_link.get(cp[3])
             if side is None:
                 continue

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import pybullet
 import pybullet_data
@@ -27,6 +30,12 @@ class PhysicsConfig:
     deformable: bool = False
     gravity_m_s2: float = -9.81
     solver_iterations: int = 30
+
+
+def bound(client: BulletClient, name: str) -> Callable[..., Any]:
+    """``client.<name>`` resolved once: BulletClient looks every attribute up anew (with inspect), which costs a
+    third of a control step in the hot loop."""
+    return functools.partial(getattr(pybullet, name), physicsClientId=client._client)
 
 
 def make_client(physics: PhysicsConfig) -> BulletClient:
