@@ -101,7 +101,7 @@ class TactileManipulationEnv(gym.Env):
         self._steps = 0
         self._touch_time_s: float | None = None
         self._touch_width_m: float | None = None
-        self._min_width_m = self.robot.gripper_width_m()
+        self._width_m = self.robot.gripper_width_m()
         self._progress_m = 0.0
         self._unstable = False
         self._unstable_cause = ""
@@ -155,6 +155,7 @@ class TactileManipulationEnv(gym.Env):
             self.object.on_physics_step(self._grip, dt)
         self._check_unstable()
         self._update_closing_axis()
+        self._width_m = robot.gripper_width_m()  # measured once per step; read by touch, observation and info
         self._t += self.control_dt
         self._steps += 1
         status = self.object.status()
@@ -222,8 +223,7 @@ class TactileManipulationEnv(gym.Env):
         return self._unstable
 
     def _track_touch(self) -> None:
-        width = self.robot.gripper_width_m()
-        self._min_width_m = min(self._min_width_m, width)
+        width = self._width_m
         if self._touch_time_s is None and np.all(self._grip.normal_forces_n > 0.0):
             self._touch_time_s, self._touch_width_m = self._t, width
 
@@ -232,7 +232,7 @@ class TactileManipulationEnv(gym.Env):
         obs: dict[str, np.ndarray] = {}
         for side, sensor in zip(("left", "right"), self.sensors):
             obs[f"tactile_{side}"] = sensor.render().rgb
-        obs["gripper_width"] = np.array([robot.gripper_width_m()], dtype=np.float32)
+        obs["gripper_width"] = np.array([self._width_m], dtype=np.float32)
         obs["gripper_width_target"] = np.array([robot.width_target_m], dtype=np.float32)
         obs["ee_position"] = robot.ee_position_m().astype(np.float32)
         obs["ee_force"] = np.clip(self._ee_force, -1000.0, 1000.0).astype(np.float32)
@@ -243,13 +243,13 @@ class TactileManipulationEnv(gym.Env):
         """100 (w_touch - w_now) / w_touch, w_touch the measured width when both fingers first touched."""
         if not self._touch_width_m:
             return 0.0
-        return 100.0 * (self._touch_width_m - self.robot.gripper_width_m()) / self._touch_width_m
+        return 100.0 * (self._touch_width_m - self._width_m) / self._touch_width_m
 
     def _info(self, status: ObjectStatus) -> dict[str, Any]:
         robot = self.robot
         return {
             "time_s": self._t,
-            "gripper_width_m": robot.gripper_width_m(),
+            "gripper_width_m": self._width_m,
             "gripper_width_target_m": robot.width_target_m,
             "finger_normal_forces_n": self._grip.normal_forces_n.copy(),
             "squeeze_force_n": status.squeeze_force_n,
