@@ -16,6 +16,7 @@ from pybullet_utils.bullet_client import BulletClient
 
 from vt_gym.tactile import DigitConfig, DigitSensor, TactileFrame
 from vt_gym.tactile.bench import icosphere
+from vt_gym.tactile.geometry import _dilate, _second_difference
 
 PX_M = 0.024 / 320  # default pixel pitch at 320x240 (0.075 mm)
 
@@ -636,3 +637,61 @@ def test_paper_noise_threshold_separates_contact_from_noise(client):
     prev = _dbar(sensor.render().rgb, reference) >= tau_n
     cur = _dbar(sensor.render().rgb, reference) >= tau_n
     assert (prev & cur).mean() > 0.02
+
+
+def _grid_depth(geometry, patch) -> np.ndarray:
+    out = np.zeros((len(geometry.ys), len(geometry.xs)), np.float32)
+    if patch is not None:
+        out[patch.i0:patch.i0 + patch.depth.shape[0], patch.j0:patch.j0 + patch.depth.shape[1]] = patch.depth
+    return out
+
+
+@pytest.mark.parametrize("kind", ["ridges", "hull", "mesh", "box"])
+def test_height_field_reuse_matches_a_fresh_measurement(client, kind):
+    """A rigid body that moved a little is measured from its stored height field (vt_gym.tactile.height_field).
+
+    Against a fresh exact measurement at the new pose (moved up to 0.8 mm, tilted up to 0.02 rad): within 5 um
+    on smooth surfaces of primitive/hull fields (fine points), 15 um on the mesh (its ray field holds one point
+    per 0.375 mm sample, interpolated across the facets); on the samples at a wall or edge within 0.2 x the step
+    (a fresh measurement itself places a wall to 1/5 of a sample). A move beyond the stored border rebuilds.
+    """
+    gel = Gel(client)
+    if kind == "ridges":
+        body, bottom = ridged_connector(client, mesh=False)
+        z0 = -bottom - 0.0003
+    elif kind == "box":
+        body, z0 = box(client, (0.005, 0.02, 0.005)), 0.0045
+    else:
+        v, f = icosphere(4)
+        flags = {"indices": f.ravel().tolist(), "flags": pybullet.GEOM_FORCE_CONCAVE_TRIMESH} if kind == "mesh" else {}
+        shape = client.createCollisionShape(pybullet.GEOM_MESH, vertices=(v * 0.01).tolist(), **flags)
+        body, z0 = client.createMultiBody(0.0, shape), 0.009
+    sensor = DigitSensor(client, gel.body, seed=0)
+    geometry = sensor.geometry
+    rng = np.random.default_rng(1)
+    for _ in range(6):
+        gel.place(body, [0.0, 0.0, z0])
+        geometry.clear_cache()
+        geometry.compute()  # builds the field at the reference pose
+        field = dict(geometry._fields)
+        offset = [*rng.uniform(-8e-4, 8e-4, 2), z0 + rng.uniform(-2e-4, 2e-4)]
+        tilt = pybullet.getQuaternionFromEuler(rng.uniform(-0.02, 0.02, 3).tolist())
+        gel.place(body, offset, tilt)
+        moved = _grid_depth(geometry, geometry.compute())
+        assert geometry._fields == field  # reused, not rebuilt
+        geometry.clear_cache()
+        fresh = _grid_depth(geometry, geometry.compute())
+        assert fresh.max() > 2e-4
+        error = np.abs(moved - fresh)
+        edge = _dilate(_second_difference(fresh) > 4e-5)
+        assert error[~edge].max() < (1.5e-5 if kind == "mesh" else 5e-6)
+        assert error[edge].max(initial=0.0) < 0.2 * fresh.max()
+    gel.place(body, [0.0, 0.0, z0])
+    geometry.clear_cache()
+    geometry.compute()
+    field = dict(geometry._fields)
+    gel.place(body, [0.004, 0.0, z0])  # beyond the stored border
+    far = _grid_depth(geometry, geometry.compute())
+    assert geometry._fields != field
+    geometry.clear_cache()
+    assert np.array_equal(far, _grid_depth(geometry, geometry.compute()))

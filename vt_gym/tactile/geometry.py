@@ -39,6 +39,13 @@ import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
 from vt_gym.tactile.config import DigitConfig, ImageGrid
+from vt_gym.tactile.height_field import (
+    FIELD_BORDER_M,
+    FIELD_MARGIN_M,
+    RAY_FIELD_BORDER_M,
+    FineGrid,
+    HeightField,
+)
 
 _SOFT_BODY_TYPE = 3  # getDynamicsInfo(...)[10]: 1 rigid body, 2 multibody, 3 soft body
 _MAX_RAYS_PER_BATCH = 16000  # PyBullet caps one rayTestBatch at 16384 rays
@@ -50,6 +57,8 @@ _CAPSULE, _CYLINDER = pybullet.GEOM_CAPSULE, pybullet.GEOM_CYLINDER
 _MESH = pybullet.GEOM_MESH
 _LINK_KEY = 1 << 20  # (body, link) -> body * _LINK_KEY + link + 1
 _HULL = -1  # our own kind: a convex mesh's hull
+_ASSEMBLY = -2  # cache key "link" of a body's one height field (GelGeometry._assembly_links)
+_RAY_ASSEMBLY = -3  # cache key "link" of a rigid body's height field of rays (GelGeometry._ray_field_depth)
 _EPS = 1e-12
 # 12 edges of a box whose 8 corners are numbered by their sign bits (x: 4, y: 2, z: 1)
 _BOX_EDGES = np.array([(a, a | bit) for bit in (1, 2, 4) for a in range(8) if not a & bit])
@@ -103,6 +112,9 @@ class _BodyInfo:
     splat_radius_m: float  # soft bodies only; 0 until first seen with nodes
     shapes: dict[int, list[_Shape] | None]  # per link: primitives, or None = needs rays
     hertz: tuple[float, float, float] | None = None  # soft: (total compliance 1/E*, gel share, radius m), lazily
+    assembly: list[int] | None = None  # rigid: links measured through one height field ([]: none), lazily
+    rigid: bool | None = None  # all joints fixed, lazily
+    ray_links: list[int] | None = None  # links whose shapes need rays, lazily with ``rigid``
 
 
 class GelGeometry:
@@ -131,6 +143,9 @@ class GelGeometry:
         )
         self._info: dict[int, _BodyInfo] = {}
         self._part_cache: dict[tuple[int, int], tuple] = {}
+        self._fields: dict[tuple[int, int], HeightField] = {}  # many-primitive and hull links, see height_field.py
+        self._fine = FineGrid.of(self.xs, self.ys, max(1, int(cfg.supersample)))
+        self._sample_grid = FineGrid.of(self.xs, self.ys, 1)  # ray fields: one ray per sample
         self._start_z = np.full((len(self.ys), len(self.xs)), self.z_from)  # ray start per fine sample, learned
         self._max_start_z = -0.5 * cfg.gel_thickness_m  # a learned start never leaves less than half the gel
         self.rays_last_frame = 0
@@ -150,6 +165,7 @@ class GelGeometry:
         """Forget per-body data (call after resetSimulation if body ids are reused)."""
         self._info.clear()
         self._part_cache.clear()
+        self._fields.clear()
 
     # ------------------------------------------------------------------------------------------------ main
     def compute(self) -> ContactPatch | None:
@@ -165,6 +181,7 @@ class GelGeometry:
         ray_links: dict[int, list[int]] = {}
         analytic: list[tuple[int, int]] = []  # (body, link) measured exactly: rays must not count them again
         soft: list[int] = []
+        assemblies: list[int] = []  # rigid bodies measured through one height field (see _assembly_links)
         parts: list[Part] = []
         bodies: list[int] = []
         for body, link in hits:
@@ -180,7 +197,17 @@ class GelGeometry:
                 ray_links.setdefault(body, []).append(link)
                 continue
             analytic.append((body, link))
+            if self._assembly_links(info, body):
+                if body not in assemblies:
+                    assemblies.append(body)
+                continue
             part = self._primitive_depth(origin, rot, body, link, shapes, info.scale)
+            if part is not None:
+                parts.append(part)
+                if body not in bodies:
+                    bodies.append(body)
+        for body in assemblies:
+            part = self._assembly_depth(origin, rot, body, self._info[body])
             if part is not None:
                 parts.append(part)
                 if body not in bodies:
@@ -188,6 +215,14 @@ class GelGeometry:
         if ray_links:
             ignore = (np.array([b * _LINK_KEY + link + 1 for b, link in analytic], dtype=np.int64),
                       np.array(soft, dtype=np.int64))
+            for body in [b for b in ray_links if self._is_rigid(self._info[b], b)]:
+                del ray_links[body]
+                part = self._ray_field_depth(origin, rot, body, self._info[body].ray_links, ignore)
+                if part is not None:
+                    parts.append(part)
+                    if body not in bodies:
+                        bodies.append(body)
+        if ray_links:
             got = self._ray_depth(origin, rot, ray_links, ignore)
             if got is not None:
                 parts.append(got[0])
@@ -205,27 +240,134 @@ class GelGeometry:
     def _primitive_depth(
         self, origin: np.ndarray, rot: np.ndarray, body: int, link: int, shapes: list[_Shape], scale: float
     ) -> Part | None:
-        """Exact indentation of one link made of primitives, on the fine samples where it is below z = 0."""
+        """Exact indentation of one link made of one primitive, on the fine samples where it is below z = 0."""
+        com_pos, com_rot = self._link_pose(body, link)
+        rel_pos, rel_rot = rot.T @ (com_pos - origin), rot.T @ com_rot
+        key = (body, link)
+        reused = self._reused(key, rel_pos, rel_rot, scale)
+        if reused is not None:
+            return reused[0]
+        part = self._primitive_depth_now(origin, rot, com_pos, com_rot, shapes, scale)
+        self._part_cache[key] = (rel_pos, rel_rot, part, scale)
+        return part
+
+    def _link_pose(self, body: int, link: int) -> tuple[np.ndarray, np.ndarray]:
+        """World position and rotation of a link's inertial frame (the frame its collision shapes are given in)."""
         c = self.client
         if link < 0:
             pos, orn = c.getBasePositionAndOrientation(body)
         else:
             pos, orn = c.getLinkState(body, link, computeForwardKinematics=True)[:2]
-        com_rot = _rotation(c, orn)
-        com_pos = np.asarray(pos, dtype=float)
-        # Reuse the last result while the link has not moved relative to the gel (a held object, most frames).
-        rel_pos, rel_rot = rot.T @ (com_pos - origin), rot.T @ com_rot
-        cached = self._part_cache.get((body, link))
+        return np.asarray(pos, dtype=float), _rotation(c, orn)
+
+    def _reused(self, key: tuple[int, int], rel_pos: np.ndarray, rel_rot: np.ndarray,
+                scale: float) -> tuple[Part | None] | None:
+        """The last result of ``key`` while it has not moved relative to the gel (a held object, most frames)."""
+        cached = self._part_cache.get(key)
         if (
             cached is not None
             and cached[3] == scale
             and np.abs(cached[0] - rel_pos).max() <= REUSE_TOLERANCE_M
             and np.abs(cached[1] - rel_rot).max() <= REUSE_TOLERANCE_RAD
         ):
-            return cached[2]
-        part = self._primitive_depth_now(origin, rot, com_pos, com_rot, shapes, scale)
-        self._part_cache[(body, link)] = (rel_pos, rel_rot, part, scale)
+            return (cached[2],)
+        return None
+
+    def _assembly_links(self, info: _BodyInfo, body: int) -> list[int]:
+        """Links of a rigid body measured through one height field, or [] for the exact per-link path.
+
+        A body whose joints are all fixed moves as one piece, so one field in its base frame covers all its
+        primitive links (a ridged connector: core plus ridge links). Worth it when there is more than one
+        primitive or a hull; a single primitive is intersected exactly and cheaply every frame.
+        """
+        if info.assembly is None:
+            n = self.client.getNumJoints(body)
+            fixed = self._is_rigid(info, body)
+            links = [link for link in range(-1, n) if self._shapes(info, body, link)] if fixed else []
+            info.assembly = links
+        return info.assembly
+
+    def _is_rigid(self, info: _BodyInfo, body: int) -> bool:
+        """All joints fixed (the body moves as one piece); also lists the links that need rays."""
+        if info.rigid is None:
+            c = self.client
+            n = c.getNumJoints(body)
+            info.rigid = all(c.getJointInfo(body, j)[2] == pybullet.JOINT_FIXED for j in range(n))
+            info.ray_links = [link for link in range(-1, n) if self._shapes(info, body, link) is None]
+        return info.rigid
+
+    def _assembly_depth(self, origin: np.ndarray, rot: np.ndarray, body: int, info: _BodyInfo) -> Part | None:
+        """Indentation of a rigid assembly (see _assembly_links) from its height field, rebuilt when needed."""
+        base_pos, base_rot = self._link_pose(body, -1)
+        rel_pos, rel_rot = rot.T @ (base_pos - origin), rot.T @ base_rot
+        key = (body, _ASSEMBLY)
+        reused = self._reused(key, rel_pos, rel_rot, info.scale)
+        if reused is not None:
+            return reused[0]
+        part = None
+        field = self._fields.get(key)
+        valid = False
+        if field is not None:
+            valid, part = field.depth(rel_pos, rel_rot)
+        if not valid:
+            placements = [(*self._link_pose(body, link), self._shapes(info, body, link)) for link in info.assembly]
+            field = self._build_field(origin, rot, placements, rel_pos, rel_rot)
+            self._fields[key] = field
+            part = field.depth(rel_pos, rel_rot)[1]
+        if part is not None and info.scale != 1.0:
+            part = (part[0], part[1], part[2] * np.float32(info.scale))
+        self._part_cache[key] = (rel_pos, rel_rot, part, info.scale)
         return part
+
+    def _build_field(
+        self, origin: np.ndarray, rot: np.ndarray, placements: list[tuple[np.ndarray, np.ndarray, list[_Shape]]],
+        rel_pos: np.ndarray, rel_rot: np.ndarray,
+    ) -> HeightField:
+        """Exact entry heights of the shapes' surface up to FIELD_MARGIN_M above the gel, on the fine grid.
+
+        ``placements``: (world position, world rotation, shapes) of each link; ``rel_pos``/``rel_rot`` the pose
+        of the reference (base) frame in the gel frame that the field moves with.
+        """
+        cfg, fine = self.config, self._fine
+        hx, hy = cfg.sensing_width_m / 2, cfg.sensing_height_m / 2
+        empty = HeightField(np.zeros((0, 0), np.float32), 0, 0, fine, rel_pos, rel_rot, (hx, hy),
+                            cfg.gel_thickness_m)  # nothing near the gel: no need to look again until it moves
+        lift = np.array([0.0, 0.0, FIELD_MARGIN_M])
+        placed = []
+        lo = np.array([np.inf, np.inf])
+        hi = -lo
+        for com_pos, com_rot, shapes in placements:
+            if not (np.all(np.isfinite(com_pos)) and np.all(np.isfinite(com_rot))):
+                return empty
+            for s in shapes:
+                centre = rot.T @ (com_pos + com_rot @ s.pos - origin)
+                srot = rot.T @ com_rot @ s.rot
+                extra = None
+                if s.kind == _HULL:  # faces in a frame lowered by the margin: heights come back + FIELD_MARGIN_M
+                    extra = _lower_faces(s, centre - lift, srot)
+                    window = None if extra is None else (extra[3].min(0), extra[3].max(0))
+                else:
+                    window = _below_plane_window(s, centre - lift, srot)
+                if window is None:
+                    continue
+                placed.append((s, centre, srot, extra, window))
+                lo = np.minimum(lo, window[0])
+                hi = np.maximum(hi, window[1])
+        if not placed:
+            return empty
+        bx = int(math.ceil(FIELD_BORDER_M / fine.pitch_x_m))
+        by = int(math.ceil(FIELD_BORDER_M / fine.pitch_y_m))
+        lo = np.maximum(lo, (-hx - FIELD_BORDER_M, -hy - FIELD_BORDER_M))
+        hi = np.minimum(hi, (hx + FIELD_BORDER_M, hy + FIELD_BORDER_M))
+        f0, f1 = fine.cols_covering(lo[0], hi[0], bx)
+        g0, g1 = fine.rows_covering(lo[1], hi[1], by)
+        if f1 <= f0 or g1 <= g0:
+            return empty
+        gx = (fine.x0_m + np.arange(f0, f1) * fine.pitch_x_m)[None, :]
+        gy = (fine.y0_m + np.arange(g0, g1) * fine.pitch_y_m)[:, None]
+        z = self._primitives_at(placed, gx, gy, raw=True, hull_lift_m=FIELD_MARGIN_M)
+        heights = np.clip(z, self.z_from, FIELD_MARGIN_M)
+        return HeightField(heights, f0, g0, fine, rel_pos, rel_rot, (hx, hy), cfg.gel_thickness_m)
 
     def _primitive_depth_now(
         self, origin: np.ndarray, rot: np.ndarray, com_pos: np.ndarray, com_rot: np.ndarray, shapes: list[_Shape],
@@ -279,8 +421,13 @@ class GelGeometry:
             depth *= scale
         return i0, j0, depth.astype(np.float32)
 
-    def _primitives_at(self, placed: list, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
+    def _primitives_at(
+        self, placed: list, gx: np.ndarray, gy: np.ndarray, *, raw: bool = False, hull_lift_m: float = 0.0
+    ) -> np.ndarray:
         """Indentation (m, unscaled) of placed primitives at gel points (gx, gy) (broadcast).
+
+        ``raw``: the entry heights z themselves (inf where no shape is hit) instead of the clipped indentation;
+        ``hull_lift_m`` is added to hull heights whose faces were placed in a frame lowered by that much.
 
         Each shape is evaluated only on the samples inside its own below-the-gel window (a ridge of a textured
         connector covers a thin band of the patch), which keeps many-shape compounds cheap.
@@ -307,11 +454,11 @@ class GelGeometry:
                     continue
                 sx, sy = gx[sub], gy[sub]
             if extra is not None:
-                height = _hull_entry_height(extra, sx, sy, self._bin_m)
+                height = _hull_entry_height(extra, sx, sy, self._bin_m) + hull_lift_m
             else:
                 height = _entry_height(s, centre, srot, sx, sy, self.z_from)
             z[sub] = np.minimum(z[sub], height)
-        return np.clip(-z, 0.0, self.config.gel_thickness_m)
+        return z if raw else np.clip(-z, 0.0, self.config.gel_thickness_m)
 
     # ------------------------------------------------------------------------------------------------ rays
     def _ray_depth(
@@ -400,14 +547,33 @@ class GelGeometry:
         (the pad, the housing: fixed in the gel frame) the sample remembers the restart height, so later frames
         cast once instead of two or three times.
         """
-        n = fi.size
+        ids, _, z = self._cast_points(origin, rot, self.xs[fj], self.ys[fi], self._start_z[fi, fj].copy(), z_to,
+                                      ignore, learn=(fi, fj))
+        return ids, z
+
+    def _cast_points(
+        self,
+        origin: np.ndarray,
+        rot: np.ndarray,
+        x: np.ndarray,
+        y: np.ndarray,
+        z_start: np.ndarray,
+        z_to: float,
+        ignore: tuple[np.ndarray, np.ndarray],
+        learn: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rays along gel +z at gel points (x, y) from heights ``z_start`` to ``z_to``: (body ids, links, z).
+
+        ``learn``: the fine-sample indices of the points (-1: off the grid), whose own-body restart heights are
+        remembered.
+        """
+        n = x.size
         ids = np.full(n, -1, dtype=np.int64)
         links = np.full(n, -1, dtype=np.int64)
         z = np.full(n, np.inf)
-        base = origin + np.outer(self.xs[fj], rot[:, 0]) + np.outer(self.ys[fi], rot[:, 1])
+        base = origin + np.outer(x, rot[:, 0]) + np.outer(y, rot[:, 1])
         ez = rot[:, 2]
         todo = np.arange(n)
-        z_start = self._start_z[fi, fj].copy()
         for attempt in range(len(_RECAST_STEPS_M) + 1):
             if todo.size == 0:
                 break
@@ -433,9 +599,11 @@ class GelGeometry:
             if attempt == len(_RECAST_STEPS_M):
                 break
             step = _RECAST_STEPS_M[attempt]
-            behind = own & (zh < 0.0)
-            np.maximum.at(self._start_z, (fi[todo[behind]], fj[todo[behind]]),
-                          np.minimum(zh[behind] + step, self._max_start_z))
+            if learn is not None:
+                fi, fj = learn
+                behind = own & (zh < 0.0) & (fi[todo] >= 0) & (fj[todo] >= 0)  # index -1: off the grid
+                np.maximum.at(self._start_z, (fi[todo[behind]], fj[todo[behind]]),
+                              np.minimum(zh[behind] + step, self._max_start_z))
             z_start[todo[own]] = zh[own] + step
             todo = todo[own & (zh + step < z_to)]
         pairs, bodies = ignore  # links measured exactly, soft bodies (node splat): not by rays
@@ -443,18 +611,92 @@ class GelGeometry:
             skip = np.isin(ids * _LINK_KEY + links + 1, pairs) | np.isin(ids, bodies)
             ids[skip & (ids >= 0)] = -1
         z[ids < 0] = np.inf
-        return ids, z
+        return ids, links, z
+
+    def _ray_field_depth(
+        self, origin: np.ndarray, rot: np.ndarray, body: int, links: list[int], ignore: tuple[np.ndarray, np.ndarray]
+    ) -> Part | None:
+        """Indentation of a rigid body's mesh links from a height field of rays (see height_field.py).
+
+        The rays are cast once on the sample grid (plus a border) and the field then moves with the body, so a
+        held or sliding mesh object costs rays only when it has moved too far. The field holds the body's own
+        surface: a ray that first meets another object counts as a miss for it.
+        """
+        info = self._info[body]
+        base_pos, base_rot = self._link_pose(body, -1)
+        rel_pos, rel_rot = rot.T @ (base_pos - origin), rot.T @ base_rot
+        key = (body, _RAY_ASSEMBLY)
+        reused = self._reused(key, rel_pos, rel_rot, info.scale)
+        if reused is not None:
+            return reused[0]
+        field = self._fields.get(key)
+        valid, part = field.depth(rel_pos, rel_rot) if field is not None else (False, None)
+        if not valid:
+            field = self._build_ray_field(origin, rot, body, links, rel_pos, rel_rot, ignore)
+            self._fields[key] = field
+            part = field.depth(rel_pos, rel_rot)[1]
+        if part is not None and info.scale != 1.0:
+            part = (part[0], part[1], part[2] * np.float32(info.scale))
+        self._part_cache[key] = (rel_pos, rel_rot, part, info.scale)
+        return part
+
+    def _build_ray_field(
+        self, origin: np.ndarray, rot: np.ndarray, body: int, links: list[int], rel_pos: np.ndarray,
+        rel_rot: np.ndarray, ignore: tuple[np.ndarray, np.ndarray],
+    ) -> HeightField:
+        cfg, grid = self.config, self._sample_grid
+        hx, hy = cfg.sensing_width_m / 2, cfg.sensing_height_m / 2
+        empty = HeightField(np.zeros((0, 0), np.float32), 0, 0, grid, rel_pos, rel_rot, (hx, hy),
+                            cfg.gel_thickness_m)
+        lo = np.array([np.inf, np.inf])
+        hi = -lo
+        for link in links:
+            amin, amax = self.client.getAABB(body, link)
+            corners = np.asarray(amin) + _SIGNS.clip(0, 1) * (np.asarray(amax) - np.asarray(amin))
+            local = (corners - origin) @ rot
+            lmin, lmax = local.min(0), local.max(0)
+            if lmin[2] > FIELD_MARGIN_M or lmax[2] < self.z_from:
+                continue
+            lo = np.minimum(lo, lmin[:2])
+            hi = np.maximum(hi, lmax[:2])
+        if not np.all(np.isfinite(lo)):
+            return empty
+        border = RAY_FIELD_BORDER_M
+        bx = int(math.ceil(border / grid.pitch_x_m))
+        by = int(math.ceil(border / grid.pitch_y_m))
+        lo = np.maximum(lo, (-hx - border, -hy - border))
+        hi = np.minimum(hi, (hx + border, hy + border))
+        f0, f1 = grid.cols_covering(lo[0], hi[0], bx)
+        g0, g1 = grid.rows_covering(lo[1], hi[1], by)
+        if f1 <= f0 or g1 <= g0:
+            return empty
+        fj, fi = np.meshgrid(np.arange(f0, f1), np.arange(g0, g1))
+        fi, fj = fi.ravel(), fj.ravel()
+        on_grid = (fi >= 0) & (fi < len(self.ys)) & (fj >= 0) & (fj < len(self.xs))
+        start = np.full(fi.size, self.z_from)
+        start[on_grid] = self._start_z[fi[on_grid], fj[on_grid]]  # learned restarts past the pad
+        learn = (np.where(on_grid, fi, -1), np.where(on_grid, fj, -1))
+        ids, _, z = self._cast_points(origin, rot, grid.x0_m + fj * grid.pitch_x_m, grid.y0_m + fi * grid.pitch_y_m,
+                                      start, FIELD_MARGIN_M, ignore, learn=learn)
+        z[ids != body] = np.inf
+        heights = np.clip(z.reshape(g1 - g0, f1 - f0), self.z_from, FIELD_MARGIN_M)
+        return HeightField(heights, f0, g0, grid, rel_pos, rel_rot, (hx, hy), cfg.gel_thickness_m,
+                           interpolate_heights=True, border_m=border)
 
     # ------------------------------------------------------------------------------------------------ soft
     def _soft_depth(self, origin: np.ndarray, rot: np.ndarray, body: int) -> Part | None:
-        """Splat the simulation-mesh nodes pressed towards/through the gel plane onto the fine grid.
+        """Imprint of an FEM soft body: node splats where nodes pass the margin, plus a Hertz imprint per contact.
 
         PyBullet holds a pressed soft node one collision margin off a rigid surface whatever the force, so the
-        nodes alone would leave no imprint. Nodes touching the gel (within the margin plus SOFT_TOUCH_M) therefore
-        also carry the gel's share of a Hertz contact under the measured normal force F: contact radius
-        a = (3 F R / (4 E*))^(1/3), approach a^2 / R, split between fruit and gel in proportion to their
-        compliances (1 - nu^2) / E (the gel incompressible, nu = 0.5). The force alone is not trusted for the
-        shape: the footprint stays that of the nodes.
+        nodes' geometry alone leaves (almost) no imprint; each node still counts by ``(margin - z) * E/(E+E_gel)``,
+        splatted over the node footprint. The pressure shows instead through the soft contacts PyBullet reports
+        on this gel: each is treated as a Hertz contact of the fruit (radius R) under its own normal force f,
+        a = (3 f R / (4 E*))^(1/3), approach d = a^2 / R, of which the gel takes its compliance share s
+        ((1 - nu^2) / E, the gel incompressible). Inside the contact the gel surface is displaced by
+        s (d - r^2 / (2 R)) (Hertz), a paraboloid of peak s d that meets the gel plane at r = sqrt(2) a: the
+        imprint's size follows the force and the fruit's stiffness, not the FEM mesh's node spacing (a 27-node
+        tomato has 24 mm between surface nodes, a splat of that size is a broad faint blur that barely moves
+        when the gel slides over the skin).
         """
         cfg = self.config
         info = self._info[body]
@@ -470,35 +712,43 @@ class GelGeometry:
         if info.hertz is None:
             info.hertz = self._hertz_terms(body, nodes)
         rs = info.splat_radius_m
-        local = (nodes - origin) @ rot
         hx, hy = cfg.sensing_width_m / 2, cfg.sensing_height_m / 2
+        local = (nodes - origin) @ rot
         sel = (np.abs(local[:, 0]) <= hx + rs) & (np.abs(local[:, 1]) <= hy + rs)
-        sel &= (local[:, 2] < info.margin_m + SOFT_TOUCH_M) & (local[:, 2] > self.z_from - info.margin_m)
-        if not sel.any():
-            return None
+        sel &= (local[:, 2] < info.margin_m) & (local[:, 2] > self.z_from - info.margin_m)
         pts = local[sel]
         compliance, gel_share, radius = info.hertz
-        force = self._normal_force_on_gel(body, origin, rot)
-        approach = (0.75 * force * radius * compliance) ** (2.0 / 3.0) / radius
-        touching = pts[:, 2] < info.margin_m + SOFT_TOUCH_M
-        h = np.maximum(info.margin_m - pts[:, 2], 0.0) * info.scale + gel_share * approach * touching
-        h = np.minimum(h, cfg.gel_thickness_m)
-        if not (h > 0).any():
+        # A node pressed past the margin by p stands for the fruit's surface cut by the gel: the circle a sphere of
+        # the fruit's radius leaves at depth p, sqrt(2 R p), never wider than the node footprint.
+        pressed = info.margin_m - pts[:, 2]
+        centres = [pts[:, :2]]
+        heights = [np.minimum(pressed * info.scale, cfg.gel_thickness_m)]
+        radii = [np.minimum(rs, np.sqrt(2.0 * radius * pressed))]
+        xy, forces = self._soft_contacts_on_gel(body, origin, rot)
+        if forces.size:
+            a = (0.75 * forces * radius * compliance) ** (1.0 / 3.0)
+            centres.append(xy)
+            heights.append(np.minimum(gel_share * a * a / radius, cfg.gel_thickness_m))
+            radii.append(math.sqrt(2.0) * a)
+        c, h, r = np.concatenate(centres), np.concatenate(heights), np.concatenate(radii)
+        keep = (h > 0.0) & (r > 0.0)
+        if not keep.any():
             return None
-        j0 = int(np.searchsorted(self.xs, pts[:, 0].min() - rs))
-        j1 = int(np.searchsorted(self.xs, pts[:, 0].max() + rs, side="right"))
-        i0 = int(np.searchsorted(self.ys, pts[:, 1].min() - rs))
-        i1 = int(np.searchsorted(self.ys, pts[:, 1].max() + rs, side="right"))
+        c, h, r = c[keep], h[keep], r[keep]
+        j0 = int(np.searchsorted(self.xs, (c[:, 0] - r).min()))
+        j1 = int(np.searchsorted(self.xs, (c[:, 0] + r).max(), side="right"))
+        i0 = int(np.searchsorted(self.ys, (c[:, 1] - r).min()))
+        i1 = int(np.searchsorted(self.ys, (c[:, 1] + r).max(), side="right"))
         if j1 <= j0 or i1 <= i0:
             return None
         gx = self.xs[j0:j1]
         gy = self.ys[i0:i1]
         depth = np.zeros((gy.size, gx.size))
-        inv_r2 = 1.0 / (rs * rs)
-        for chunk in range(0, len(pts), 64):  # paraboloid footprint per node, max-combined
-            p = pts[chunk:chunk + 64]
+        inv_r2 = 1.0 / (r * r)
+        for chunk in range(0, len(c), 64):  # paraboloid footprint per node / contact, max-combined
+            p = c[chunk:chunk + 64]
             d2 = (gy[None, :, None] - p[:, 1, None, None]) ** 2 + (gx[None, None, :] - p[:, 0, None, None]) ** 2
-            foot = h[chunk:chunk + 64, None, None] * np.clip(1.0 - d2 * inv_r2, 0.0, None)
+            foot = h[chunk:chunk + 64, None, None] * np.clip(1.0 - d2 * inv_r2[chunk:chunk + 64, None, None], 0.0, None)
             np.maximum(depth, foot.max(0), out=depth)
         if not depth.any():
             return None
@@ -515,15 +765,23 @@ class GelGeometry:
         radius = float(distances[len(distances) // 2:].mean())  # the outer half: surface nodes
         return c_obj + c_gel, c_gel / (c_obj + c_gel), radius
 
-    def _normal_force_on_gel(self, body: int, origin: np.ndarray, rot: np.ndarray) -> float:
-        """Normal force (N) ``body`` exerts on this gel: its contacts with the sensor's body on the gel surface."""
+    def _soft_contacts_on_gel(self, body: int, origin: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Gel-frame (x, y) (K, 2) and normal forces (K,) N of ``body``'s pressing contacts on this gel surface."""
         cfg = self.config
-        force = 0.0
+        xy: list[tuple[float, float]] = []
+        forces: list[float] = []
         for cp in self.client.getContactPoints(bodyA=self.body, bodyB=body):
+            if cp[9] <= 0.0:
+                continue
             x, y, z = (np.asarray(cp[5]) - origin) @ rot
             if abs(x) <= cfg.sensing_width_m / 2 and abs(y) <= cfg.sensing_height_m / 2 and abs(z) <= GEL_CONTACT_Z_M:
-                force += max(cp[9], 0.0)
-        return force
+                xy.append((x, y))
+                forces.append(cp[9])
+        return np.asarray(xy, dtype=float).reshape(-1, 2), np.asarray(forces, dtype=float)
+
+    def _normal_force_on_gel(self, body: int, origin: np.ndarray, rot: np.ndarray) -> float:
+        """Normal force (N) ``body`` exerts on this gel: its contacts with the sensor's body on the gel surface."""
+        return float(self._soft_contacts_on_gel(body, origin, rot)[1].sum())
 
     # ------------------------------------------------------------------------------------------------ helpers
     def _body_info(self, body: int) -> _BodyInfo:

@@ -122,9 +122,13 @@ class DigitOptics:
         c0 = int(g.cols[j0]) - (su - 1) // 2
         a, b = max(r0, 0), min(r0 + delta.shape[0], self.height)
         e, f = max(c0, 0), min(c0 + delta.shape[1], self.width)
-        rgb = cv2.add(delta[a - r0:b - r0, e - c0:f - c0], self._background_f32[a:b, e:f])
-        out = self.background.copy()
-        out[a:b, e:f] = cv2.convertScaleAbs(cv2.max(rgb, 0.0))  # rounds and saturates to 0..255
+        # One pass: float sum, rounded and saturated to 0..255.
+        rgb = cv2.add(delta[a - r0:b - r0, e - c0:f - c0], self._background_f32[a:b, e:f], dtype=cv2.CV_8U)
+        if rgb.shape[:2] == (self.height, self.width):
+            out = rgb
+        else:
+            out = self.background.copy()
+            out[a:b, e:f] = rgb
         depth_px = depth[a - r0:b - r0, e - c0:f - c0]
         return out, depth_px, a, e
 

@@ -1,0 +1,221 @@
+"""Reuse a rigid link's surface heights while it moves a little relative to the gel (a held, creeping object).
+
+A link made of many primitives (the rough connector's ridges) or of a hull costs a millisecond or more to
+intersect with the gel's rays, and a held object creeps by micrometres every frame, so the exact per-frame
+result can almost never be reused as is. But a rigid surface does not change: its height above the gel plane,
+sampled once on a fine grid (the renderer's supersampling pitch) around the contact, can be moved with the link.
+
+For a small relative motion (new -> old gel coordinates ``q0 = D q + e``, D close to the identity) a point
+(x, y) of the gel sees the surface at height::
+
+    z(x, y) = (Z0(D_xy (x, y) + e_xy) - D_zx x - D_zy y - e_z) / D_zz
+
+i.e. an in-plane rigid warp (``cv2.warpAffine``, bilinear) of the stored heights Z0 minus a plane; the
+indentation is formed on the stored points first and then warped (see ``depth``). Ignoring the
+tilt's coupling of height into the in-plane shift costs |z| x tilt (< 30 um in contact at the 0.06 rad allowed),
+and the field is rebuilt (exactly) once the link has moved so far that the stored window no longer covers the
+sensing area, or approached by more than the height margin stored above the gel.
+
+Heights are stored clamped to [start of the rays inside the gel, ``margin_m`` above it]: "no surface here" and
+"surface far above" are the same thing to the gel, and a bounded field interpolates without NaN/inf.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+# Stored window: the sensing area plus this border, so a link may slide this far before the field is rebuilt.
+# Rays cost more per point than the NumPy primitives, so ray fields store a wider border (fewer rebuilds).
+FIELD_BORDER_M = 1.5e-3
+RAY_FIELD_BORDER_M = 3e-3
+# Heights are kept up to this far above the gel plane: the link may approach the gel by 0.8 x this before rebuild.
+FIELD_MARGIN_M = 1.5e-3
+# Largest tilt (rad) of the link relative to its pose at build time; beyond it the field is rebuilt exactly.
+# The move is exact to first order except that the tilt couples a point's height z into its in-plane position:
+# |z| x tilt < 30 um (0.4 px at QVGA) for points up to 0.5 mm deep in the gel. A held plug rocks by a few
+# hundredths of a radian within a few frames; a tighter bound rebuilds nearly every frame.
+FIELD_MAX_TILT_RAD = 6e-2
+
+
+@dataclass(frozen=True)
+class FineGrid:
+    """The supersampling grid: ``sub`` x ``sub`` fine points per sample cell, fine index f = sample j * sub + m.
+
+    Fine point f lies at ``x0_m + f * pitch_x_m`` (f may be negative or past the grid: the border of a field).
+    """
+
+    x0_m: float
+    y0_m: float
+    pitch_x_m: float
+    pitch_y_m: float
+    sub: int
+    n_cols: int  # sample columns of the gel grid
+    n_rows: int
+
+    @classmethod
+    def of(cls, xs: np.ndarray, ys: np.ndarray, sub: int) -> FineGrid:
+        px = float(xs[1] - xs[0]) / sub if len(xs) > 1 else 1.0
+        py = float(ys[1] - ys[0]) / sub if len(ys) > 1 else 1.0
+        off = (sub - 1) / 2.0
+        return cls(float(xs[0]) - off * px, float(ys[0]) - off * py, px, py, sub, len(xs), len(ys))
+
+    def cols_covering(self, lo_m: float, hi_m: float, border: int = 0) -> tuple[int, int]:
+        """Fine column range [a, b) covering x in [lo, hi], at most ``border`` fine points outside the grid."""
+        a = int(np.floor((lo_m - self.x0_m) / self.pitch_x_m))
+        b = int(np.ceil((hi_m - self.x0_m) / self.pitch_x_m)) + 1
+        return max(a, -border), min(b, self.n_cols * self.sub + border)
+
+    def rows_covering(self, lo_m: float, hi_m: float, border: int = 0) -> tuple[int, int]:
+        a = int(np.floor((lo_m - self.y0_m) / self.pitch_y_m))
+        b = int(np.ceil((hi_m - self.y0_m) / self.pitch_y_m)) + 1
+        return max(a, -border), min(b, self.n_rows * self.sub + border)
+
+
+class HeightField:
+    """Entry heights Z0 (m, gel frame at build time) of one rigid link on fine points [g0:, f0:] of a FineGrid."""
+
+    def __init__(
+        self,
+        heights: np.ndarray,
+        f0: int,
+        g0: int,
+        grid: FineGrid,
+        rel_pos: np.ndarray,
+        rel_rot: np.ndarray,
+        half_extent_m: tuple[float, float],
+        thickness_m: float,
+        interpolate_heights: bool = False,
+        border_m: float = FIELD_BORDER_M,
+    ):
+        # interpolate_heights: for point samples as coarse as the sample grid (rays), where interpolating the
+        # clipped indentation would smear a curved contact's rim outwards by up to slope x pitch / 4 (40 um on
+        # a 10 mm sphere); heights interpolate to second order there. Fine fields interpolate the indentation.
+        self.interpolate_heights = bool(interpolate_heights)
+        self.border_m = float(border_m)  # how far beyond the sensing area the heights were stored
+        self.heights = np.ascontiguousarray(heights, dtype=np.float32)
+        self._row_min = self.heights.min(axis=1) if self.heights.size else np.zeros(0, np.float32)
+        self._col_min = self.heights.min(axis=0) if self.heights.size else np.zeros(0, np.float32)
+        self.f0, self.g0 = int(f0), int(g0)
+        self.grid = grid
+        self.rel_pos = np.array(rel_pos, dtype=float)
+        self.rel_rot = np.array(rel_rot, dtype=float)
+        self.half_extent_m = half_extent_m
+        self.thickness_m = float(thickness_m)
+        h, w = self.heights.shape if self.heights.size else (1, 1)
+        # Lateral bounds (m) of the stored window, to find where it lands after a move.
+        self._lo = np.array([grid.x0_m + self.f0 * grid.pitch_x_m, grid.y0_m + self.g0 * grid.pitch_y_m])
+        self._hi = self._lo + np.array([(w - 1) * grid.pitch_x_m, (h - 1) * grid.pitch_y_m])
+
+    def _motion(self, rel_pos: np.ndarray, rel_rot: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """(D, e) with q_old = D q_new + e, or None when the move is too large for the stored field."""
+        d = self.rel_rot @ rel_rot.T
+        e = self.rel_pos - d @ rel_pos
+        if abs(d[2, 0]) > FIELD_MAX_TILT_RAD or abs(d[2, 1]) > FIELD_MAX_TILT_RAD:
+            return None
+        hx, hy = self.half_extent_m
+        corners = np.array([[sx * hx, sy * hy] for sx in (-1, 1) for sy in (-1, 1)])
+        old = corners @ d[:2, :2].T + e[:2]
+        border = self.border_m - max(self.grid.pitch_x_m, self.grid.pitch_y_m)
+        if np.any(np.abs(old[:, 0]) > hx + border) or np.any(np.abs(old[:, 1]) > hy + border):
+            return None
+        approach = corners @ d[2, :2] + e[2]  # how far the stored heights moved down at the sensing corners
+        if np.any(approach > 0.8 * FIELD_MARGIN_M) or np.any(approach < -0.8 * FIELD_MARGIN_M):
+            return None
+        return d, e
+
+    def depth(self, rel_pos: np.ndarray, rel_rot: np.ndarray) -> tuple[bool, tuple[int, int, np.ndarray] | None]:
+        """(valid, part): the link's raw indentation on the sample grid now, from the stored heights.
+
+        ``valid`` is False when the link moved too far for this field (rebuild it); ``part`` is None when it is
+        valid but nothing indents the gel.
+        """
+        motion = self._motion(np.asarray(rel_pos, dtype=float), np.asarray(rel_rot, dtype=float))
+        if motion is None:
+            return False, None
+        d, e = motion
+        if self.heights.size == 0:  # nothing of the link was within the margin: still out of contact
+            return True, None
+        g = self.grid
+        # Where the stored window lands now (forward map of its corners), in whole sample cells on the grid.
+        box = np.array([[x, y] for x in (self._lo[0], self._hi[0]) for y in (self._lo[1], self._hi[1])])
+        now = (box - e[:2]) @ d[:2, :2]  # inverse of the in-plane part: D^-1 = D^T
+        s = g.sub
+        f_lo, f_hi = g.cols_covering(float(now[:, 0].min()), float(now[:, 0].max()))
+        g_lo, g_hi = g.rows_covering(float(now[:, 1].min()), float(now[:, 1].max()))
+        j0, j1 = max(0, f_lo // s), min(g.n_cols, -(-f_hi // s))
+        i0, i1 = max(0, g_lo // s), min(g.n_rows, -(-g_hi // s))
+        if j1 <= j0 or i1 <= i0:
+            return True, None
+        px, py = g.pitch_x_m, g.pitch_y_m
+        # The indentation is formed on the stored points (where the heights are exact) and only then moved:
+        # interpolating heights across a ridge wall would shift the wall's zero crossing towards the lower side.
+        # The plane (approach and tilt) is evaluated at each stored point's new position; only the rows and
+        # columns that can reach below it are computed.
+        a_x = d[2, 0] * d[0, 0] + d[2, 1] * d[0, 1]  # plane slope along old x: [D_zx, D_zy] D_xy^T
+        a_y = d[2, 0] * d[1, 0] + d[2, 1] * d[1, 1]
+        plane_top = abs(a_x) * max(abs(self._lo[0] - e[0]), abs(self._hi[0] - e[0])) + abs(a_y) * max(
+            abs(self._lo[1] - e[1]), abs(self._hi[1] - e[1])) + e[2]
+        if self.interpolate_heights:
+            return True, self._sampled_heights(d, e, i0, i1, j0, j1)
+        rows = np.flatnonzero(self._row_min < plane_top)
+        cols = np.flatnonzero(self._col_min < plane_top)
+        if rows.size == 0 or cols.size == 0:
+            return True, None
+        ra, rb = max(0, rows[0] - s), min(self.heights.shape[0], rows[-1] + 1 + s)
+        ca, cb = max(0, cols[0] - s), min(self.heights.shape[1], cols[-1] + 1 + s)
+        x_old = (g.x0_m + (self.f0 + np.arange(ca, cb)) * px - e[0]) * a_x
+        y_old = (g.y0_m + (self.g0 + np.arange(ra, rb)) * py - e[1]) * a_y
+        stored = np.subtract(x_old.astype(np.float32)[None, :] + np.float32(e[2]), self.heights[ra:rb, ca:cb])
+        stored += y_old.astype(np.float32)[:, None]
+        if abs(d[2, 2] - 1.0) > 1e-7:
+            stored *= np.float32(1.0 / d[2, 2])
+        np.clip(stored, 0.0, self.thickness_m, out=stored)
+        # Each sample is the mean over its cell of fine points: box-filter the stored indentation once (s x s
+        # points, the cell), then read it at the samples' old positions (bilinear) instead of moving every point.
+        # Zero-padded first: a cell centred just outside the stored block still averages the points inside it.
+        pad = s // 2 + 1
+        stored = cv2.copyMakeBorder(stored, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=0.0)
+        ra, ca = ra - pad, ca - pad
+        cv2.blur(stored, (s, s), dst=stored, borderType=cv2.BORDER_CONSTANT)
+        # Destination sample (jj, ii) -> its metres -> old metres -> index (u, v) in the computed block.
+        centre = (s - 1) / 2.0
+        x_of_c = np.array([s * px, 0.0, g.x0_m + (j0 * s + centre) * px])  # x = x_of_c . (jj, ii, 1)
+        y_of_r = np.array([0.0, s * py, g.y0_m + (i0 * s + centre) * py])
+        old_x = d[0, 0] * x_of_c + d[0, 1] * y_of_r + np.array([0.0, 0.0, e[0]])
+        old_y = d[1, 0] * x_of_c + d[1, 1] * y_of_r + np.array([0.0, 0.0, e[1]])
+        u = (old_x - np.array([0.0, 0.0, g.x0_m])) / px - np.array([0.0, 0.0, self.f0 + ca])
+        v = (old_y - np.array([0.0, 0.0, g.y0_m])) / py - np.array([0.0, 0.0, self.g0 + ra])
+        samples = cv2.warpAffine(stored, np.stack([u, v]), (j1 - j0, i1 - i0),
+                                 flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT,
+                                 borderValue=0.0)
+        rows, cols = np.flatnonzero(samples.any(axis=1)), np.flatnonzero(samples.any(axis=0))
+        if rows.size == 0:
+            return True, None
+        r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+        return True, (i0 + int(r0), j0 + int(c0), np.ascontiguousarray(samples[r0:r1, c0:c1]))
+
+    def _sampled_heights(self, d: np.ndarray, e: np.ndarray, i0: int, i1: int, j0: int, j1: int):
+        """Heights read at the samples' old positions (bilinear), then the plane and the clip: sub must be 1."""
+        g = self.grid
+        px, py = g.pitch_x_m, g.pitch_y_m
+        x_of_c = np.array([px, 0.0, g.x0_m + j0 * px])
+        y_of_r = np.array([0.0, py, g.y0_m + i0 * py])
+        old_x = d[0, 0] * x_of_c + d[0, 1] * y_of_r + np.array([0.0, 0.0, e[0]])
+        old_y = d[1, 0] * x_of_c + d[1, 1] * y_of_r + np.array([0.0, 0.0, e[1]])
+        u = (old_x - np.array([0.0, 0.0, g.x0_m])) / px - np.array([0.0, 0.0, self.f0])
+        v = (old_y - np.array([0.0, 0.0, g.y0_m])) / py - np.array([0.0, 0.0, self.g0])
+        heights = cv2.warpAffine(self.heights, np.stack([u, v]), (j1 - j0, i1 - i0),
+                                 flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT,
+                                 borderValue=FIELD_MARGIN_M)
+        xs = (g.x0_m + np.arange(j0, j1) * px) * d[2, 0]
+        ys = (g.y0_m + np.arange(i0, i1) * py) * d[2, 1]
+        plane = xs.astype(np.float32)[None, :] + ys.astype(np.float32)[:, None] + np.float32(e[2])
+        samples = np.clip((plane - heights) * np.float32(1.0 / d[2, 2]), 0.0, self.thickness_m)
+        rows, cols = np.flatnonzero(samples.any(axis=1)), np.flatnonzero(samples.any(axis=0))
+        if rows.size == 0:
+            return None
+        r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+        return i0 + int(r0), j0 + int(c0), np.ascontiguousarray(samples[r0:r1, c0:c1])
