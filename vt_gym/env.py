@@ -60,6 +60,9 @@ class TactileManipulationEnv(gym.Env):
         self.observation_space = spaces.Dict(self._observation_spaces())
         self.client = make_client(self.task.physics)
         self._step_simulation = bound(self.client, "stepSimulation")
+        self._base_pose = bound(self.client, "getBasePositionAndOrientation")
+        self._link_state = bound(self.client, "getLinkState")
+        self._joint_states = bound(self.client, "getJointStates")
         self._closed = False
         self.robot: PandaDigit | None = None
         self.object: SceneObject | None = None
@@ -89,10 +92,7 @@ class TactileManipulationEnv(gym.Env):
         self.object.spawn(self.client, self.np_random)
         self._settle()
         self.robot = PandaDigit(self.client, self.task.robot, physics.time_step_s)
-        jitter = self.task.grasp.pregrasp_jitter_m
-        # Not along the closing axis (world y): the stiff arm would press one finger into the object first.
-        offset = self.np_random.uniform(-jitter, jitter, size=3) * np.array([1.0, 0.0, 1.0])
-        self.robot.reset(self.object.grasp_point() + offset, self.task.grasp.pregrasp_width_m)
+        self._place_robot()
         for link in getattr(self.object, "tactile_only_links", []):
             for robot_link in self.robot.pad_links + self.robot.housing_links:
                 self.client.setCollisionFilterPair(self.robot.body_id, self.object.body_id, robot_link, link, 0)
@@ -110,6 +110,16 @@ class TactileManipulationEnv(gym.Env):
         self._ee_force = np.zeros(3)
         obs = self._observe()
         return obs, self._info(self.object.status())
+
+    def _place_robot(self) -> None:
+        """Put the robot at the episode's pre-grasp pose: gripper down over the object's grasp point, jittered.
+
+        Overridden by envs whose pre-grasp comes from a grasp pipeline (vt_gym.bunch_env: camera + grasp sampler).
+        """
+        jitter = self.task.grasp.pregrasp_jitter_m
+        # Not along the closing axis (world y): the stiff arm would press one finger into the object first.
+        offset = self.np_random.uniform(-jitter, jitter, size=3) * np.array([1.0, 0.0, 1.0])
+        self.robot.reset(self.object.grasp_point() + offset, self.task.grasp.pregrasp_width_m)
 
     def _settle(self) -> None:
         """Let the object come to rest on its support before the robot arrives and the episode's clock starts."""
@@ -192,7 +202,7 @@ class TactileManipulationEnv(gym.Env):
             raise RuntimeError("this env has been closed")
 
     def _object_position(self) -> np.ndarray:
-        return np.array(self.client.getBasePositionAndOrientation(self.object.body_id)[0])
+        return np.array(self._base_pose(self.object.body_id)[0])
 
     def _measure_grip(self) -> GripState:
         """Contact forces every substep (the break tests need their peaks); finger geometry once per control step."""
@@ -211,9 +221,9 @@ class TactileManipulationEnv(gym.Env):
 
     def _check_unstable(self) -> bool:
         """NaN or runaway velocities end the episode with info['unstable'] instead of returning garbage."""
-        c, body = self.client, self.robot.body_id
-        hand = c.getLinkState(body, self.robot.hand_link, computeLinkVelocity=1)
-        fingers = c.getJointStates(body, self.robot.finger_joints)
+        body = self.robot.body_id
+        hand = self._link_state(body, self.robot.hand_link, computeLinkVelocity=1)
+        fingers = self._joint_states(body, self.robot.finger_joints)
         values = np.array([*hand[0], *hand[6], *(s[0] for s in fingers), *(s[1] for s in fingers)])
         speeds = np.abs(values[3:6]).max(), np.abs(values[8:]).max()
         if not np.all(np.isfinite(values)) or max(speeds) > MAX_ROBOT_SPEED_M_S:

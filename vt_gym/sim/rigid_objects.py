@@ -45,6 +45,7 @@ class _RigidObject:
         self.client = client
         self._base_pose = bound(client, "getBasePositionAndOrientation")
         self._base_velocity = bound(client, "getBaseVelocity")
+        self._constraint_state = bound(client, "getConstraintState")
         self.mark_rest()
 
     def mark_rest(self) -> None:
@@ -215,6 +216,8 @@ class Connector(_RigidObject):
         self.body_id = client.createMultiBody(p.mass_kg, core_col, core_vis, basePosition=[x, y, centre_z], **links)
         client.changeDynamics(self.body_id, -1, lateralFriction=p.friction, spinningFriction=p.friction)
         client.setCollisionFilterPair(self.body_id, self.socket_id, -1, -1, 0)
+        for link in self.tactile_only_links:  # no contacts with anything (the DIGIT geometry still finds them)
+            client.setCollisionFilterGroupMask(self.body_id, link, 0, 0)
         # Parent = plug, child = world (the socket is static): the child pivot is then a world position.
         self._hold_cid = client.createConstraint(
             self.body_id,
@@ -247,7 +250,7 @@ class Connector(_RigidObject):
                 self._released = True
                 self._status.success = True
             else:
-                force_z = self.client.getConstraintState(self._hold_cid)[2]
+                force_z = self._constraint_state(self._hold_cid)[2]
                 if abs(force_z) >= SATURATION * self.params.holding_force_n:
                     # Sliding: the anchor follows the plug, so the force stays at the cap.
                     self._anchor_z += pos[2] - self._last_z

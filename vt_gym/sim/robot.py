@@ -121,6 +121,8 @@ class PandaDigit:
         self._weighted_links = [j for j, m in masses if m > 0.0]
         self._apply_force = bound(client, "applyExternalForce")
         self._link_states = bound(client, "getLinkStates")
+        self._link_state = bound(client, "getLinkState")
+        self._inverse_kinematics = bound(client, "calculateInverseKinematics")
         self._joint_states = bound(client, "getJointStates")
         self._motor_array = bound(client, "setJointMotorControlArray")
         self._contact_points = bound(client, "getContactPoints")
@@ -134,6 +136,7 @@ class PandaDigit:
         self._configure_collisions_and_contacts()
         self.width_target_m = MAX_WIDTH_M
         self.ee_target_m = np.zeros(3)
+        self.orientation: tuple[float, ...] = DOWNWARD_ORIENTATION
         self._commanded_target: np.ndarray | None = None
 
     def _configure_collisions_and_contacts(self) -> None:
@@ -160,9 +163,16 @@ class PandaDigit:
             c.changeDynamics(self.body_id, joint, jointDamping=0.0, linearDamping=0.0, angularDamping=0.0)
 
     # ---------------------------------------------------------------- reset and control
-    def reset(self, ee_position_m: np.ndarray, width_m: float) -> None:
-        """Teleport to a joint configuration with the gel centre midpoint at ``ee_position_m``, gripper open."""
+    def reset(
+        self, ee_position_m: np.ndarray, width_m: float, orientation: tuple[float, float, float, float] | None = None
+    ) -> None:
+        """Teleport to a joint configuration with the gel centre midpoint at ``ee_position_m``, gripper open.
+
+        ``orientation``: hand quaternion (x, y, z, w) kept by the IK from now on; None = DOWNWARD_ORIENTATION (every
+        single-object task). A grasp sampler's pose (e.g. a side grasp in a grape bunch) passes its own.
+        """
         c = self.client
+        self.orientation = DOWNWARD_ORIENTATION if orientation is None else tuple(float(v) for v in orientation)
         for j, q in zip(self.arm_joints, REST_POSE):
             c.resetJointState(self.body_id, j, q)
         for _ in range(20):  # iterate IK on the teleported pose for an exact start
@@ -177,11 +187,11 @@ class PandaDigit:
         self.command_arm()
 
     def _ik(self, position: np.ndarray) -> list[float]:
-        q = self.client.calculateInverseKinematics(
+        q = self._inverse_kinematics(
             self.body_id,
             self.ee_link,
             list(position),
-            DOWNWARD_ORIENTATION,
+            self.orientation,
             lowerLimits=[-2.9, -1.76, -2.9, -3.07, -2.9, -0.02, -2.9],
             upperLimits=[2.9, 1.76, 2.9, -0.07, 2.9, 3.75, 2.9],
             jointRanges=[5.8, 3.5, 5.8, 3.0, 5.8, 3.8, 5.8],
@@ -200,7 +210,7 @@ class PandaDigit:
             return
         self._commanded_target = np.array(self.ee_target_m, dtype=float)
         q = self._ik(self.ee_target_m)
-        self.client.setJointMotorControlArray(
+        self._motor_array(
             self.body_id,
             self.arm_joints,
             pybullet.POSITION_CONTROL,
@@ -250,13 +260,13 @@ class PandaDigit:
         return float(sum(state[0] for state in self._joint_states(self.body_id, self.finger_joints)))
 
     def ee_position_m(self) -> np.ndarray:
-        return np.array(self.client.getLinkState(self.body_id, self.ee_link, computeForwardKinematics=True)[4])
+        return np.array(self._link_state(self.body_id, self.ee_link, computeForwardKinematics=True)[4])
 
     def gel_poses(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """World (position, quaternion xyzw) of the two gel frames."""
         out = []
         for link in self.gel_links:
-            s = self.client.getLinkState(self.body_id, link, computeForwardKinematics=True)
+            s = self._link_state(self.body_id, link, computeForwardKinematics=True)
             out.append((np.array(s[4]), np.array(s[5])))
         return out
 

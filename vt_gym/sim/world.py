@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import functools
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import pybullet
 import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
+from vt_gym.bullet import bound  # noqa: F401 - re-exported: the sim modules bind their hot calls with it
 from vt_gym.sim.quiet import quiet_c_stdout
 
 
@@ -30,12 +28,6 @@ class PhysicsConfig:
     deformable: bool = False
     gravity_m_s2: float = -9.81
     solver_iterations: int = 30
-
-
-def bound(client: BulletClient, name: str) -> Callable[..., Any]:
-    """``client.<name>`` resolved once: BulletClient looks every attribute up anew (with inspect), which costs a
-    third of a control step in the hot loop."""
-    return functools.partial(getattr(pybullet, name), physicsClientId=client._client)
 
 
 def make_client(physics: PhysicsConfig) -> BulletClient:

@@ -19,9 +19,10 @@ The gel pad behind z = 0 is a rigid box with soft contact, so rigid objects real
   only around the coarse hits (point samples: an edge is placed to within half a sample pitch). Hits on the
   sensor's own body are skipped by restarting the ray past them; a restart behind the gel surface (pad,
   housing) is remembered per sample.
-* FEM soft bodies (rays do not hit them in PyBullet): their simulation-mesh nodes near or beyond the gel plane are
-  splatted onto the fine grid, height = ``collision_margin - z`` (PyBullet keeps soft nodes about one collision
-  margin off a rigid surface, so their geometric penetration is near zero).
+* FEM soft bodies (rays do not hit them in PyBullet): every soft contact PyBullet reports on the gel is a Hertz
+  contact under its own normal force (footprint and depth from the force and both materials, see ``_soft_depth``);
+  nodes pressed past the collision margin add ``collision_margin - z`` (PyBullet keeps soft nodes about one
+  collision margin off a rigid surface, so their geometric penetration is near zero).
 
 A body may carry PyBullet user data ``"young_modulus_pa"``; its imprint is then scaled by E / (E + E_gel) (series
 springs: a body softer than the gel deforms itself instead of the gel). Without it the body counts as rigid.
@@ -38,6 +39,7 @@ import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
+from vt_gym.bullet import BoundClient
 from vt_gym.tactile.config import DigitConfig, ImageGrid
 from vt_gym.tactile.height_field import (
     FIELD_BORDER_M,
@@ -71,9 +73,8 @@ Part = tuple[int, int, np.ndarray]  # (i0, j0, depth grid) on the fine sample gr
 # 1 um changes the imprint by at most 0.5 grey level at the renderer's 500 levels/mm, far below the std-7 noise;
 # the error is bounded (the comparison is with the pose the cached result was computed at).
 REUSE_TOLERANCE_M = 1e-6
-# Soft contact (see GelGeometry._soft_depth): a node this close beyond the collision margin counts as touching;
-# contacts within GEL_CONTACT_Z_M of the gel plane press on this gel; the DIGIT gel is nearly incompressible.
-SOFT_TOUCH_M = 5e-5
+# Soft contact (see GelGeometry._soft_depth): contacts within GEL_CONTACT_Z_M of the gel plane press on this gel;
+# the DIGIT gel is nearly incompressible.
 GEL_CONTACT_Z_M = 3e-3
 GEL_POISSON = 0.5
 DEFAULT_SOFT_POISSON = 0.4  # fruit tissue, when a soft body does not publish poisson_ratio
@@ -122,6 +123,7 @@ class GelGeometry:
 
     def __init__(self, client: BulletClient, body: int, link: int, width: int, height: int, config: DigitConfig):
         self.client = client
+        self._pb = BoundClient(client)  # the hot loop's PyBullet calls, bound once
         self.body = int(body)
         self.link = int(link)
         self.width = int(width)
@@ -153,7 +155,7 @@ class GelGeometry:
     # ------------------------------------------------------------------------------------------------ frames
     def pose(self) -> tuple[np.ndarray, np.ndarray]:
         """World origin (3,) and rotation (3, 3) of the gel frame (columns = gel x, y, z axes)."""
-        c = self.client
+        c = self._pb
         if self.link < 0:
             pos, orn = c.getBasePositionAndOrientation(self.body)
         else:
@@ -175,7 +177,7 @@ class GelGeometry:
         if not (np.all(np.isfinite(origin)) and np.all(np.isfinite(rot))):
             return None  # an exploded simulation: no contact rather than garbage (the env flags instability)
         world_corners = origin + self._local_corners @ rot.T
-        hits = self.client.getOverlappingObjects(world_corners.min(0).tolist(), world_corners.max(0).tolist())
+        hits = self._pb.getOverlappingObjects(world_corners.min(0).tolist(), world_corners.max(0).tolist())
         if not hits:
             return None
         ray_links: dict[int, list[int]] = {}
@@ -253,7 +255,7 @@ class GelGeometry:
 
     def _link_pose(self, body: int, link: int) -> tuple[np.ndarray, np.ndarray]:
         """World position and rotation of a link's inertial frame (the frame its collision shapes are given in)."""
-        c = self.client
+        c = self._pb
         if link < 0:
             pos, orn = c.getBasePositionAndOrientation(body)
         else:
@@ -281,7 +283,7 @@ class GelGeometry:
         primitive or a hull; a single primitive is intersected exactly and cheaply every frame.
         """
         if info.assembly is None:
-            n = self.client.getNumJoints(body)
+            n = self._pb.getNumJoints(body)
             fixed = self._is_rigid(info, body)
             links = [link for link in range(-1, n) if self._shapes(info, body, link)] if fixed else []
             info.assembly = links
@@ -290,7 +292,7 @@ class GelGeometry:
     def _is_rigid(self, info: _BodyInfo, body: int) -> bool:
         """All joints fixed (the body moves as one piece); also lists the links that need rays."""
         if info.rigid is None:
-            c = self.client
+            c = self._pb
             n = c.getNumJoints(body)
             info.rigid = all(c.getJointInfo(body, j)[2] == pybullet.JOINT_FIXED for j in range(n))
             info.ray_links = [link for link in range(-1, n) if self._shapes(info, body, link) is None]
@@ -471,7 +473,7 @@ class GelGeometry:
         hi = -lo
         for body, body_links in links.items():
             for link in body_links:
-                amin, amax = self.client.getAABB(body, link)
+                amin, amax = self._pb.getAABB(body, link)
                 corners = np.asarray(amin) + _SIGNS.clip(0, 1) * (np.asarray(amax) - np.asarray(amin))
                 local = (corners - origin) @ rot
                 lmin, lmax = local.min(0), local.max(0)
@@ -584,7 +586,7 @@ class GelGeometry:
             got_links = np.empty(todo.size, dtype=np.int64)
             frac = np.empty(todo.size)
             for s in range(0, todo.size, _MAX_RAYS_PER_BATCH):
-                res = self.client.rayTestBatch(fr[s:s + _MAX_RAYS_PER_BATCH], to[s:s + _MAX_RAYS_PER_BATCH],
+                res = self._pb.rayTestBatch(fr[s:s + _MAX_RAYS_PER_BATCH], to[s:s + _MAX_RAYS_PER_BATCH],
                                                numThreads=1)
                 got_ids[s:s + len(res)] = [r[0] for r in res]
                 got_links[s:s + len(res)] = [r[1] for r in res]
@@ -651,7 +653,7 @@ class GelGeometry:
         lo = np.array([np.inf, np.inf])
         hi = -lo
         for link in links:
-            amin, amax = self.client.getAABB(body, link)
+            amin, amax = self._pb.getAABB(body, link)
             corners = np.asarray(amin) + _SIGNS.clip(0, 1) * (np.asarray(amax) - np.asarray(amin))
             local = (corners - origin) @ rot
             lmin, lmax = local.min(0), local.max(0)
@@ -700,7 +702,7 @@ class GelGeometry:
         """
         cfg = self.config
         info = self._info[body]
-        _, verts = self.client.getMeshData(body, -1, flags=pybullet.MESH_DATA_SIMULATION_MESH)
+        _, verts = self._pb.getMeshData(body, -1, flags=pybullet.MESH_DATA_SIMULATION_MESH)
         if not verts:
             return None
         nodes = np.asarray(verts, dtype=float)
@@ -770,7 +772,7 @@ class GelGeometry:
         cfg = self.config
         xy: list[tuple[float, float]] = []
         forces: list[float] = []
-        for cp in self.client.getContactPoints(bodyA=self.body, bodyB=body):
+        for cp in self._pb.getContactPoints(bodyA=self.body, bodyB=body):
             if cp[9] <= 0.0:
                 continue
             x, y, z = (np.asarray(cp[5]) - origin) @ rot
@@ -786,7 +788,7 @@ class GelGeometry:
     # ------------------------------------------------------------------------------------------------ helpers
     def _body_info(self, body: int) -> _BodyInfo:
         """Soft/rigid type and stiffness factor of a body, read once (re-read if the id now names another body)."""
-        c = self.client
+        c = self._pb
         key = tuple(c.getBodyInfo(body))
         info = self._info.get(body)
         if info is not None and info.key == key:
@@ -815,9 +817,9 @@ class GelGeometry:
         if link in info.shapes:
             return info.shapes[link]
         shapes: list[_Shape] | None = []
-        data = self.client.getCollisionShapeData(body, link)
+        data = self._pb.getCollisionShapeData(body, link)
         if len(data) == 1 and data[0][2] == _MESH:
-            n, verts = self.client.getMeshData(body, link)
+            n, verts = self._pb.getMeshData(body, link)
             hull = _convex_hull(np.asarray(verts, dtype=float)) if n >= 4 else None
             if hull is None:
                 shapes = None
