@@ -108,6 +108,9 @@ class HeightField:
         # Lateral bounds (m) of the stored window, to find where it lands after a move.
         self._lo = np.array([grid.x0_m + self.f0 * grid.pitch_x_m, grid.y0_m + self.g0 * grid.pitch_y_m])
         self._hi = self._lo + np.array([(w - 1) * grid.pitch_x_m, (h - 1) * grid.pitch_y_m])
+        self._box = np.array([[x, y] for x in (self._lo[0], self._hi[0]) for y in (self._lo[1], self._hi[1])])
+        hx, hy = half_extent_m
+        self._sensing_corners = np.array([[sx * hx, sy * hy] for sx in (-1, 1) for sy in (-1, 1)])
 
     def _motion(self, rel_pos: np.ndarray, rel_rot: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """(D, e) with q_old = D q_new + e, or None when the move is too large for the stored field."""
@@ -116,7 +119,7 @@ class HeightField:
         if abs(d[2, 0]) > FIELD_MAX_TILT_RAD or abs(d[2, 1]) > FIELD_MAX_TILT_RAD:
             return None
         hx, hy = self.half_extent_m
-        corners = np.array([[sx * hx, sy * hy] for sx in (-1, 1) for sy in (-1, 1)])
+        corners = self._sensing_corners
         old = corners @ d[:2, :2].T + e[:2]
         border = self.border_m - max(self.grid.pitch_x_m, self.grid.pitch_y_m)
         if np.any(np.abs(old[:, 0]) > hx + border) or np.any(np.abs(old[:, 1]) > hy + border):
@@ -140,8 +143,7 @@ class HeightField:
             return True, None
         g = self.grid
         # Where the stored window lands now (forward map of its corners), in whole sample cells on the grid.
-        box = np.array([[x, y] for x in (self._lo[0], self._hi[0]) for y in (self._lo[1], self._hi[1])])
-        now = (box - e[:2]) @ d[:2, :2]  # inverse of the in-plane part: D^-1 = D^T
+        now = (self._box - e[:2]) @ d[:2, :2]  # inverse of the in-plane part: D^-1 = D^T
         s = g.sub
         f_lo, f_hi = g.cols_covering(float(now[:, 0].min()), float(now[:, 0].max()))
         g_lo, g_hi = g.rows_covering(float(now[:, 1].min()), float(now[:, 1].max()))

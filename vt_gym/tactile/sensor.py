@@ -20,7 +20,10 @@ _OPTICS_CACHE_SIZE = 8
 
 @dataclass(frozen=True)
 class TactileFrame:
-    """One DIGIT frame: ``rgb`` uint8 HxWx3, ``depth`` float32 HxW gel indentation (m, 0 without contact)."""
+    """One DIGIT frame: ``rgb`` uint8 HxWx3, ``depth`` float32 HxW gel indentation (m, 0 without contact).
+
+    ``depth`` is read-only: frames that repeat an indentation share it (copy it to modify it).
+    """
 
     rgb: np.ndarray
     depth: np.ndarray
@@ -73,6 +76,8 @@ class DigitSensor:
         self.last_frame: TactileFrame | None = None
         # (patch origin, patch depth, noise-free image, depth image) of the last contact frame rendered
         self._last_clean: tuple | None = None
+        self._no_depth = np.zeros((self.height, self.width), np.float32)
+        self._no_depth.setflags(write=False)
 
     @property
     def background(self) -> np.ndarray:
@@ -105,8 +110,7 @@ class DigitSensor:
         """Measure the contact now and return the frame; updates ``last_contact`` and ``last_frame``."""
         patch = self.geometry.compute()
         if patch is None:
-            base = self.optics.background
-            depth = np.zeros((self.height, self.width), np.float32)
+            base, depth = self.optics.background, self._no_depth
             bodies: tuple[int, ...] = ()
             self._last_clean = None
         else:
@@ -118,13 +122,14 @@ class DigitSensor:
                 and last[1].shape == patch.depth.shape
                 and np.array_equal(last[1], patch.depth)
             ):
-                base, depth = last[2], last[3].copy()  # the same indentation: only the noise is new
+                base, depth = last[2], last[3]  # the same indentation: only the noise is new
             else:
                 depth = np.zeros((self.height, self.width), np.float32)
                 smooth = self.optics.smooth(patch.depth)
                 base, block, r0, c0 = self.optics.render(smooth, patch.i0, patch.j0)
                 depth[r0:r0 + block.shape[0], c0:c0 + block.shape[1]] = block
-                self._last_clean = ((patch.i0, patch.j0), patch.depth.copy(), base, depth.copy())
+                depth.setflags(write=False)  # shared by the frames that repeat this indentation
+                self._last_clean = ((patch.i0, patch.j0), patch.depth, base, depth)
         rgb = self.noise.apply(base)
         self.last_contact = patch is not None
         self.last_frame = TactileFrame(rgb=rgb, depth=depth, contact=self.last_contact, bodies=bodies)
