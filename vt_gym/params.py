@@ -9,16 +9,25 @@ from typing import Any, TypeVar
 T = TypeVar("T")
 
 
-def check_range(name: str, value: float, low: float, high: float, *, low_open: bool = False) -> float:
-    """Return ``value`` as float if ``low <= value <= high`` (``low < value`` if low_open), else raise ValueError."""
+def check_range(
+    name: str, value: Any, low: float, high: float, *, low_open: bool = False, integer: bool = False
+) -> float:
+    """Return ``value`` as float if ``low <= value <= high`` (``low < value`` if low_open), else raise ValueError.
+
+    ``value`` must be a real number (not a bool, not NaN); ``integer``: also a whole number.
+    """
+    kind = "an integer" if integer else "a number"
+    bracket = "(" if low_open else "["
+    allowed = f"{name} must be {kind} in {bracket}{low:g}, {high:g}], got {value!r}"
+    if isinstance(value, bool):
+        raise ValueError(allowed)
     try:
         number = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number in [{low}, {high}], got {value!r}") from None
+        raise ValueError(allowed) from None
     below = number <= low if low_open else number < low
-    if math.isnan(number) or below or number > high:
-        bracket = "(" if low_open else "["
-        raise ValueError(f"{name} must be in {bracket}{low}, {high}], got {value!r}")
+    if math.isnan(number) or below or number > high or (integer and not number.is_integer()):
+        raise ValueError(allowed)
     return number
 
 

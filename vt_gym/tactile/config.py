@@ -10,11 +10,12 @@ Units are SI and carry their unit in the name (``_m``, ``_pa``); image intensiti
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
+
+from vt_gym.params import check_range
 
 # (low, high) inclusive bounds of every scalar field; tuples are checked element-wise.
 _RANGES: dict[str, tuple[float, float]] = {
@@ -167,11 +168,10 @@ class DigitConfig:
 
 
 def _check_scalar(name: str, value: Any, lo: float, hi: float, integer: bool) -> None:
-    kind = "an integer" if integer else "a number"
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not float(value).is_integer()):
-        raise ValueError(f"{name} must be {kind} in [{lo:g}, {hi:g}], got {value!r}")
-    if not (math.isfinite(value) and lo <= value <= hi):
-        raise ValueError(f"{name} must be {kind} in [{lo:g}, {hi:g}], got {value!r}")
+    if not isinstance(value, (int, float)):  # a numeric string is a mistake in a config, not a number
+        raise ValueError(f"{name} must be {'an integer' if integer else 'a number'} in [{lo:g}, {hi:g}], "
+                         f"got {value!r}")
+    check_range(name, value, lo, hi, integer=integer)
 
 
 def _check_vector(name: str, value: Any, n: int, lo: float, hi: float) -> None:
