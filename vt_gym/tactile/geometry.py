@@ -357,14 +357,10 @@ class GelGeometry:
                 hi = np.maximum(hi, window[1])
         if not placed:
             return empty
-        bx = int(math.ceil(FIELD_BORDER_M / fine.pitch_x_m))
-        by = int(math.ceil(FIELD_BORDER_M / fine.pitch_y_m))
-        lo = np.maximum(lo, (-hx - FIELD_BORDER_M, -hy - FIELD_BORDER_M))
-        hi = np.minimum(hi, (hx + FIELD_BORDER_M, hy + FIELD_BORDER_M))
-        f0, f1 = fine.cols_covering(lo[0], hi[0], bx)
-        g0, g1 = fine.rows_covering(lo[1], hi[1], by)
-        if f1 <= f0 or g1 <= g0:
+        window = fine.stored_window(lo, hi, (hx, hy), FIELD_BORDER_M)
+        if window is None:
             return empty
+        f0, f1, g0, g1 = window
         gx = (fine.x0_m + np.arange(f0, f1) * fine.pitch_x_m)[None, :]
         gy = (fine.y0_m + np.arange(g0, g1) * fine.pitch_y_m)[:, None]
         z = self._primitives_at(placed, gx, gy, raw=True, hull_lift_m=FIELD_MARGIN_M)
@@ -663,15 +659,10 @@ class GelGeometry:
             hi = np.maximum(hi, lmax[:2])
         if not np.all(np.isfinite(lo)):
             return empty
-        border = RAY_FIELD_BORDER_M
-        bx = int(math.ceil(border / grid.pitch_x_m))
-        by = int(math.ceil(border / grid.pitch_y_m))
-        lo = np.maximum(lo, (-hx - border, -hy - border))
-        hi = np.minimum(hi, (hx + border, hy + border))
-        f0, f1 = grid.cols_covering(lo[0], hi[0], bx)
-        g0, g1 = grid.rows_covering(lo[1], hi[1], by)
-        if f1 <= f0 or g1 <= g0:
+        window = grid.stored_window(lo, hi, (hx, hy), RAY_FIELD_BORDER_M)
+        if window is None:
             return empty
+        f0, f1, g0, g1 = window
         fj, fi = np.meshgrid(np.arange(f0, f1), np.arange(g0, g1))
         fi, fj = fi.ravel(), fj.ravel()
         on_grid = (fi >= 0) & (fi < len(self.ys)) & (fj >= 0) & (fj < len(self.xs))
@@ -683,7 +674,7 @@ class GelGeometry:
         z[ids != body] = np.inf
         heights = np.clip(z.reshape(g1 - g0, f1 - f0), self.z_from, FIELD_MARGIN_M)
         return HeightField(heights, f0, g0, grid, rel_pos, rel_rot, (hx, hy), cfg.gel_thickness_m,
-                           interpolate_heights=True, border_m=border)
+                           interpolate_heights=True, border_m=RAY_FIELD_BORDER_M)
 
     # ------------------------------------------------------------------------------------------------ soft
     def _soft_depth(self, origin: np.ndarray, rot: np.ndarray, body: int) -> Part | None:

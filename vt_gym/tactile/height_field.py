@@ -73,6 +73,17 @@ class FineGrid:
         b = int(np.ceil((hi_m - self.y0_m) / self.pitch_y_m)) + 1
         return max(a, -border), min(b, self.n_rows * self.sub + border)
 
+    def stored_window(
+        self, lo_m: np.ndarray, hi_m: np.ndarray, half_extent_m: tuple[float, float], border_m: float
+    ) -> tuple[int, int, int, int] | None:
+        """Fine ranges (f0, f1, g0, g1) of the gel-frame box [lo, hi] within the sensing area plus ``border_m``."""
+        hx, hy = half_extent_m
+        lo = np.maximum(lo_m, (-hx - border_m, -hy - border_m))
+        hi = np.minimum(hi_m, (hx + border_m, hy + border_m))
+        f0, f1 = self.cols_covering(lo[0], hi[0], int(np.ceil(border_m / self.pitch_x_m)))
+        g0, g1 = self.rows_covering(lo[1], hi[1], int(np.ceil(border_m / self.pitch_y_m)))
+        return None if f1 <= f0 or g1 <= g0 else (f0, f1, g0, g1)
+
 
 class HeightField:
     """Entry heights Z0 (m, gel frame at build time) of one rigid link on fine points [g0:, f0:] of a FineGrid."""
