@@ -66,3 +66,53 @@ def test_grasps_respect_the_cone_and_avoid_neighbours(client):
     assert best.score == max(g.score for g in grasps)
     # Closing along y would put the fingers inside the neighbours: such grasps must have been rejected.
     assert all(abs(g.closing_axis[1]) < 0.9 for g in grasps)
+
+
+def test_min_clearance_and_bad_sampler_parameters(client):
+    target = np.array([0.0, 0.0, 0.3])
+    body = _sphere(client, target, 0.01)
+    others = [_sphere(client, target + np.array([dx, 0.0, 0.0]), 0.01) for dx in (0.022, -0.022)]
+    cam = DepthCamera(client, eye_m=(0.0, -0.3, 0.35), target_m=tuple(target), fov_y_deg=30)
+    frame = cam.capture()
+    roi = frame.cloud(frame.segmentation == body)
+    obstacles = frame.cloud(np.isin(frame.segmentation, others))
+    reference = np.array([0.0, 1.0, 0.0])
+    loose = AntipodalSphereSampler(n_candidates=300).sample(roi, obstacles, reference, np.random.default_rng(1))
+    strict = AntipodalSphereSampler(n_candidates=300, min_clearance_m=0.005).sample(
+        roi, obstacles, reference, np.random.default_rng(1)
+    )
+    assert strict and len(strict) < len(loose)
+    assert all(g.clearance_m >= 0.005 for g in strict)
+    for bad in ({"cone_half_angle_deg": 0.0}, {"n_candidates": 0}, {"min_clearance_m": -0.001},
+                {"clearance_cap_m": float("nan")}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            AntipodalSphereSampler(**bad)
+
+
+def test_hand_orientation_closes_the_gels_along_the_grasp_axis():
+    """hand_orientations: hand +z along the approach, the DIGIT gels (left to right) along the closing axis."""
+    from vt_gym.grasping.pipeline import hand_orientations, matrix_to_quaternion
+    from vt_gym.grasping.sampler import Grasp
+    from vt_gym.sim.robot import PandaDigit, RobotParams
+    from vt_gym.sim.world import PhysicsConfig, make_client
+
+    rot = np.array(pybullet.getMatrixFromQuaternion([0.1, -0.3, 0.5, 0.8] / np.linalg.norm([0.1, -0.3, 0.5, 0.8])))
+    q = matrix_to_quaternion(rot.reshape(3, 3))
+    np.testing.assert_allclose(np.array(pybullet.getMatrixFromQuaternion(q)), rot, atol=1e-9)
+    physics = PhysicsConfig()
+    c = make_client(physics)
+    try:
+        robot = PandaDigit(c, RobotParams(), physics.time_step_s)
+        centre = np.array([0.0, -0.02, 0.3])
+        grasp = Grasp(centre, np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0]), 0.02, 0.028, 1.0, 0.01)
+        first, second = hand_orientations(grasp)
+        for quat, sign in ((first, 1.0), (second, -1.0)):
+            robot.reset(centre, 0.028, orientation=quat)
+            (left, _), (right, _) = robot.gel_poses()
+            np.testing.assert_allclose((left + right) / 2.0, centre, atol=1e-3)
+            np.testing.assert_allclose((right - left) / np.linalg.norm(right - left), sign * grasp.closing_axis,
+                                       atol=1e-3)
+            hand_z = np.array(c.getMatrixFromQuaternion(c.getLinkState(robot.body_id, robot.ee_link)[5])).reshape(3, 3)
+            np.testing.assert_allclose(hand_z[:, 2], grasp.approach, atol=1e-3)
+    finally:
+        c.disconnect()

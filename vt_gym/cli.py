@@ -141,7 +141,8 @@ def _cmd_tactile_strip(args: argparse.Namespace) -> int:
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
     """Options shared by evaluate and compare."""
-    p.add_argument("--tasks", nargs="+", help="env ids or short names (default: the seven Table I tasks registered)")
+    p.add_argument("--tasks", nargs="+",
+                   help="env ids or short names (default: the seven Table I tasks and PickGrapeFromBunch)")
     p.add_argument("--repetitions", type=int, default=3, help="episodes per task (seeds seed, seed+1, ...)")
     p.add_argument("--seed", type=int, default=0, help="first episode seed")
     p.add_argument("--workers", type=int, help="worker processes (default: all cores; 0 = this process)")
@@ -173,7 +174,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--tactile", choices=["on", "off", "both"], default="both", help="env bench: render the DIGITs?")
     bench.set_defaults(func=_cmd_bench)
 
-    ev = sub.add_parser("evaluate", help="run a policy on the Table I tasks; write results next to the paper's")
+    ev = sub.add_parser("evaluate",
+                        help="run a policy on the Table I tasks and the grape bunch; write results next to the paper's")
     ev.add_argument("--policy", default="baseline", help="baseline | scripted | PATH.zip (SB3) | module:attr")
     _add_run_options(ev)
     ev.add_argument("--seeds", type=int, nargs="+", help="explicit episode seeds (overrides --seed/--repetitions)")

@@ -82,6 +82,61 @@ class RewardSpec:
 
 
 @dataclass(frozen=True)
+class PipelineSpec:
+    """The grasping pipeline of the paper's Sec. III-C (kind "pick_from_bunch"): camera, region of interest, sampler.
+
+    camera_distance_m, camera_elevation_deg, camera_azimuth_deg: a fixed RGB-D camera looking at the bunch from this
+        distance, this far above the horizontal and turned this far about world z from the bunch's front direction
+        (out of the gripper's approach corridor, as a scene camera beside the robot).
+    camera_fov_deg, camera_width, camera_height: pinhole intrinsics (PyBullet TinyRenderer).
+    roi_radius_m: the region of interest, a ball around the target berry's segment (the paper's user-cropped cloud).
+    cone_half_angle_deg: sampled approach directions lie within this angle of the reference (the bunch's inward
+        horizontal, paper: "close but not exactly the reference one").
+    grasp_candidates: grasps the sampler proposes per berry; grasp_clearance_m: free space each side between gel and
+        berry at the pre-grasp opening; grasp_min_clearance_m: fingers closer than this to a point of a neighbour are
+        rejected (the camera sees only the near side of the neighbours); grasp_clearance_cap_m: clearance up to this
+        adds to a grasp's score (score = cos(angle to the reference) + 20 per m of clearance).
+    retreat_distance_m, approach_speed_m_s: the gripper is placed this far back along the approach and moves in on a
+        straight line at this speed (simulated), so a pre-grasp is reached through free space.
+    """
+
+    camera_distance_m: float = 0.35
+    camera_elevation_deg: float = 30.0
+    camera_azimuth_deg: float = 35.0
+    camera_fov_deg: float = 40.0
+    camera_width: int = 320
+    camera_height: int = 240
+    roi_radius_m: float = 0.04
+    cone_half_angle_deg: float = 20.0
+    grasp_candidates: int = 128
+    grasp_clearance_m: float = 0.004
+    grasp_min_clearance_m: float = 0.003
+    grasp_clearance_cap_m: float = 0.02
+    retreat_distance_m: float = 0.06
+    approach_speed_m_s: float = 0.05
+
+    def __post_init__(self) -> None:
+        check_range("camera_distance_m", self.camera_distance_m, 0.1, 2.0)
+        check_range("camera_elevation_deg", self.camera_elevation_deg, -60.0, 80.0)
+        check_range("camera_azimuth_deg", self.camera_azimuth_deg, -90.0, 90.0)
+        check_range("camera_fov_deg", self.camera_fov_deg, 10.0, 120.0)
+        for name in ("camera_width", "camera_height"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or int(value) != value or not 32 <= value <= 2048:
+                raise ValueError(f"{name} must be an integer in [32, 2048] px, got {value!r}")
+        check_range("roi_radius_m", self.roi_radius_m, 0.01, 0.2)
+        check_range("cone_half_angle_deg", self.cone_half_angle_deg, 0.0, 90.0, low_open=True)
+        if isinstance(self.grasp_candidates, bool) or int(self.grasp_candidates) != self.grasp_candidates \
+                or not 1 <= self.grasp_candidates <= 10000:
+            raise ValueError(f"grasp_candidates must be an integer in [1, 10000], got {self.grasp_candidates!r}")
+        check_range("grasp_clearance_m", self.grasp_clearance_m, 0.0, 0.02)
+        check_range("grasp_min_clearance_m", self.grasp_min_clearance_m, 0.0, 0.02)
+        check_range("grasp_clearance_cap_m", self.grasp_clearance_cap_m, 0.0, 0.05)
+        check_range("retreat_distance_m", self.retreat_distance_m, 0.02, 0.2)
+        check_range("approach_speed_m_s", self.approach_speed_m_s, 0.001, 0.1)
+
+
+@dataclass(frozen=True)
 class TaskSpec:
     id: str
     kind: str
@@ -96,6 +151,7 @@ class TaskSpec:
     object_params: dict[str, Any]
     tactile: dict[str, Any] = field(default_factory=dict)
     source: str = ""
+    pipeline: PipelineSpec | None = None  # only for kind "pick_from_bunch"
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -105,6 +161,8 @@ class TaskSpec:
         check_range("time_step_s", self.physics.time_step_s, 1e-5, 0.02)
         if int(self.physics.substeps) != self.physics.substeps or self.physics.substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {self.physics.substeps!r}")
+        if (self.kind == "pick_from_bunch") != (self.pipeline is not None):
+            raise ValueError("a [pipeline] table is required for kind 'pick_from_bunch' and allowed only there")
 
     # Attributes the rule-based controller reads (env.unwrapped.task.*).
     @property
@@ -138,6 +196,7 @@ class TaskSpec:
             "robot": {},
             "object": {},
             "tactile": {},
+            "pipeline": {},
         }
         names = self.override_names()
         for key, value in overrides.items():
@@ -154,6 +213,7 @@ class TaskSpec:
             robot=dataclasses.replace(self.robot, **groups["robot"]),
             object_params={**self.object_params, **groups["object"]},
             tactile={**self.tactile, **groups["tactile"]},
+            pipeline=None if self.pipeline is None else dataclasses.replace(self.pipeline, **groups["pipeline"]),
         )
         spec.make_object()  # validates the object's parameters now, not at the first reset
         return spec
@@ -175,6 +235,9 @@ class TaskSpec:
             names[name] = ("object", name)
         for name in tactile_param_names():
             names[f"tactile_{name}"] = ("tactile", name)
+        if self.pipeline is not None:
+            for f in dataclasses.fields(PipelineSpec):
+                names[f.name] = ("pipeline", f.name)
         return names
 
 
@@ -184,9 +247,11 @@ def object_types() -> dict[str, type]:
 
     types: dict[str, type] = {"connector": Connector, "egg": Egg, "glass": Glass}
     try:
+        from vt_gym.sim.bunch import GrapeBunch
         from vt_gym.sim.fruit import SoftFruit
 
         types["soft_fruit"] = SoftFruit
+        types["grape_bunch"] = GrapeBunch
     except ImportError:  # pragma: no cover - soft fruits not installed in this build
         pass
     return types
@@ -239,6 +304,7 @@ def load_task(name_or_path: str | Path) -> TaskSpec:
             object_params=obj,
             tactile=dict(raw.get("tactile", {})),
             source=str(path),
+            pipeline=build_dataclass(PipelineSpec, raw["pipeline"], "pipeline") if "pipeline" in raw else None,
         )
     except KeyError as missing:
         raise ValueError(f"task spec {path} lacks the required key {missing}") from None

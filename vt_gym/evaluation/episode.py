@@ -7,7 +7,7 @@ its own PyBullet client, so an episode depends on its seed alone and not on whic
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -39,6 +39,7 @@ class EpisodeResult:
     index: int
     record: dict[str, Any]
     strip: dict[str, np.ndarray] | None = None
+    grasp_plans: list[dict[str, Any]] | None = None  # PickGrapeFromBunch-v0: the pipeline's cloud and grasps per berry
 
 
 def limit_threads() -> None:
@@ -78,6 +79,7 @@ def run_episode(job: EpisodeJob, on_frame: Callable[[np.ndarray], None] | None =
         t1 = time.perf_counter()
         obs, info = env.reset(seed=job.seed)
         infos, episode_return, strip = [info], 0.0, {}
+        _notify_new_target(policy, info)
         if job.capture_strip and STRIP_SENSOR in obs:
             strip["background"] = obs[STRIP_SENSOR].copy()
         if on_frame is not None and STRIP_SENSOR in obs:
@@ -91,12 +93,15 @@ def run_episode(job: EpisodeJob, on_frame: Callable[[np.ndarray], None] | None =
             first = False
             obs, reward, terminated, truncated, info = env.step(np.asarray(action, dtype=np.float32).reshape(4))
             infos.append(info)
+            _notify_new_target(policy, info)
             if on_frame is not None and STRIP_SENSOR in obs:
                 on_frame(obs[STRIP_SENSOR])
             episode_return += float(reward)
             if terminated or truncated:
                 break
         wall_s = time.perf_counter() - t1
+        plans = getattr(env.unwrapped, "plans", None)
+        grasp_plans = [p.as_dict() for p in plans] if job.capture_strip and plans else None
         if job.capture_strip and STRIP_SENSOR in obs and "slip" not in strip:
             strip["end (no slip)"] = obs[STRIP_SENSOR].copy()
         record = episode_metrics(
@@ -114,7 +119,13 @@ def run_episode(job: EpisodeJob, on_frame: Callable[[np.ndarray], None] | None =
         )
     finally:
         env.close()
-    return EpisodeResult(job.index, record.as_dict(), strip or None)
+    return EpisodeResult(job.index, record.as_dict(), strip or None, grasp_plans)
+
+
+def _notify_new_target(policy: Any, info: Mapping[str, Any]) -> None:
+    """Multi-target envs (PickGrapeFromBunch-v0) flag a new target in info; a policy with ``restart`` restarts."""
+    if info.get("new_target") and hasattr(policy, "restart"):
+        policy.restart(motion_direction=info.get("motion_direction"))
 
 
 def _capture(strip: dict[str, np.ndarray], policy: Any, log_len: int, frame: np.ndarray, info: dict) -> None:

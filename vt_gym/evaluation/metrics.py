@@ -48,6 +48,9 @@ class EpisodeRecord:
     unstable_cause: str = ""
     ee_force_norm_n: list[float] = field(default_factory=list)
     controller_state: list[int] | None = None
+    # Multi-target episodes (PickGrapeFromBunch-v0): one dict per picked berry with its own duration_s,
+    # compression_pct and slips (the paper's bunch row is over berries); None for single-object tasks.
+    targets: list[dict[str, Any]] | None = None
 
     def as_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -145,4 +148,38 @@ def episode_metrics(
         unstable_cause=str(last.get("unstable_cause", "")),
         ee_force_norm_n=[round(float(i["ee_force_norm_n"]), TRACE_DECIMALS) for i in steps_infos],
         controller_state=states_per_step(log, len(steps_infos)) if log else None,
+        targets=target_metrics(last, policy),
     )
+
+
+def target_metrics(last_info: Mapping[str, Any], policy: Any) -> list[dict[str, Any]] | None:
+    """Per-berry metrics of a multi-target episode from the env's ``info["picks"]`` and the controller's ``targets``.
+
+    duration_s: from the start of state 1 for that berry (the paper's clock; for a policy without the paper's states,
+    from the moment the gripper reached the berry's pre-grasp) to its detachment. compression_pct: against the width
+    at that berry's touch (the controller's tactile touch, else the env's first two-finger contact).
+    """
+    picks = last_info.get("picks")
+    if picks is None:
+        return None
+    ctl: list[dict[str, Any]] = list(getattr(policy, "targets", []))
+    if hasattr(policy, "current_target"):
+        ctl.append(policy.current_target())
+    out = []
+    for i, pick in enumerate(picks):
+        c = ctl[i] if i < len(ctl) else {}
+        touch = c.get("touch_width_m") or pick.get("contact_width_m")
+        final = float(pick["final_width_m"])
+        start = float(pick["start_time_s"]) + float(c.get("reference_offset_s") or 0.0)
+        out.append({
+            "berry": pick.get("berry"),
+            "duration_s": float(pick["detach_time_s"]) - start,
+            "compression_pct": 100.0 * (touch - final) / touch if touch else None,
+            "slips": c.get("slips"),
+            "touch_width_m": touch,
+            "final_width_m": final,
+            "peak_compression_strain": pick.get("peak_compression_strain"),
+            "peak_stem_tension_n": pick.get("peak_stem_tension_n"),
+            "grasp_angle_deg": pick.get("grasp_angle_deg"),
+        })
+    return out

@@ -9,7 +9,7 @@ from pathlib import Path
 from vt_gym.assets import asset_path
 
 TABLE1_FILE = "table1_paper.csv"
-# The seven Table I tasks in the paper's row order (the default of ``vt-gym evaluate``).
+# The seven Table I tasks in the paper's row order.
 TABLE1_ENV_IDS = (
     "vt_gym/UnplugRoughConnector-v0",
     "vt_gym/UnplugSmoothConnector-v0",
@@ -19,6 +19,9 @@ TABLE1_ENV_IDS = (
     "vt_gym/DetachWhiteGrape-v0",
     "vt_gym/DetachBlackGrape-v0",
 )
+# What ``vt-gym evaluate`` runs by default: Table I and the integrated pipeline of Sec. IV-B (its row is in the
+# same file, three consecutive black grapes picked from a bunch).
+DEFAULT_ENV_IDS = (*TABLE1_ENV_IDS, "vt_gym/PickGrapeFromBunch-v0")
 METRICS = ("duration_s", "compression_pct", "slips")
 
 

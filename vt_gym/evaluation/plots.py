@@ -115,3 +115,63 @@ def tactile_strip(frames: Mapping[str, np.ndarray], path: Path, title: str = "")
     if not cv2.imwrite(str(path), cv2.cvtColor(strip, cv2.COLOR_RGB2BGR)):
         raise OSError(f"could not write {path}")
     return path
+
+
+def grasp_plan_plot(plan: Mapping[str, Any], path: Path, title: str = "", max_grasps: int = 40) -> Path:
+    """The pipeline's view of one berry (PickGrapeFromBunch-v0): the ROI point cloud (target and obstacles), the
+    sampled grasps (approach arrows and closing-axis segments, coloured by score) and the chosen one in red.
+
+    ``plan``: ``GraspPlan.as_dict()`` (vt_gym.grasping.pipeline), plain lists so it travels from a worker process.
+    """
+    plt = _pyplot()
+    target = np.asarray(plan["target_points"], dtype=float).reshape(-1, 3)
+    obstacles = np.asarray(plan["obstacle_points"], dtype=float).reshape(-1, 3)
+    grasps = list(plan["grasps"])[:max_grasps]
+    chosen = plan.get("chosen")
+    fig = plt.figure(figsize=(13, 4.6))
+    centre = np.asarray(plan["roi_centre_m"], dtype=float) * 1000.0
+    reference = np.asarray(plan.get("reference_approach", (0.0, 1.0, 0.0)), dtype=float)
+    behind = math.degrees(math.atan2(-reference[1], -reference[0]))  # azimuth of the gripper's side
+    views = ((25.0, behind - 40.0, "perspective"), (0.0, behind, "along the reference approach"),
+             (0.0, behind + 90.0, "side view"))
+    scores = np.array([g["score"] for g in grasps]) if grasps else np.zeros(1)
+    lo, hi = float(scores.min()), float(scores.max())
+    cmap = plt.get_cmap("viridis")
+    for k, (elev, azim, label) in enumerate(views):
+        ax = fig.add_subplot(1, 3, k + 1, projection="3d")
+        if len(obstacles):
+            ax.scatter(*obstacles.T * 1000.0, s=1, c="0.6", alpha=0.5, label="neighbours, pedicels, rachis")
+        ax.scatter(*target.T * 1000.0, s=2, c="#5b2a6e", label="target berry")
+        for g in reversed(grasps):
+            colour = cmap(0.0 if hi == lo else (g["score"] - lo) / (hi - lo))
+            _draw_grasp(ax, g, colour, 0.8)
+        if chosen is not None:
+            _draw_grasp(ax, chosen, "red", 2.5)
+        ax.set_xlabel("x [mm]")
+        ax.set_ylabel("y [mm]")
+        ax.set_zlabel("z [mm]")
+        ax.view_init(elev=elev, azim=azim)
+        ax.set_title(label, fontsize=9)
+        half = 35.0
+        ax.set_xlim(centre[0] - half, centre[0] + half)
+        ax.set_ylim(centre[1] - half, centre[1] + half)
+        ax.set_zlim(centre[2] - half, centre[2] + half)
+        ax.set_box_aspect((1, 1, 1))
+        if k == 0:
+            ax.legend(loc="upper left", fontsize=7)
+    n = len(plan["grasps"])
+    fig.suptitle(title or f"{n} collision-free grasps in the cone (colour: score), chosen in red", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _draw_grasp(ax: Any, grasp: Mapping[str, Any], colour: Any, width: float) -> None:
+    """Approach arrow (30 mm, ending at the grasp centre) and the closing axis between the two gels at the opening."""
+    c = np.asarray(grasp["center_m"], dtype=float) * 1000.0
+    a = np.asarray(grasp["approach"], dtype=float)
+    h = np.asarray(grasp["closing_axis"], dtype=float) * float(grasp["opening_m"]) * 500.0
+    tail = c - a * 30.0
+    ax.plot(*np.stack([tail, c]).T, color=colour, lw=width)
+    ax.plot(*np.stack([c - h, c + h]).T, color=colour, lw=width, ls="--")

@@ -33,6 +33,7 @@ SUMMARY_FIELDS = (
     "simulated_s_total",
     "wall_time_s_total",
     "real_time_factor",
+    "targets",
 )
 
 
@@ -79,8 +80,12 @@ def summarize(records: Sequence[Mapping[str, Any]], paper: Mapping[str, PaperRow
             row.update({f"{name}_rate": k / n, f"{name}_ci_low": low, f"{name}_ci_high": high})
         for name, flag in (("drop", "dropped"), ("unstable", "unstable"), ("truncated", "truncated")):
             row[f"{name}_rate"] = sum(bool(e[flag]) for e in eps) / n
+        # A multi-target task (PickGrapeFromBunch-v0) is summarised over its picked berries, as the paper's row.
+        samples = [t for e in eps for t in (e.get("targets") or [])] if any(e.get("targets") for e in eps) else eps
+        if samples is not eps:
+            row["targets"] = len(samples)
         for m in METRICS:
-            mean, std, _ = mean_std([e.get(m) for e in eps])
+            mean, std, _ = mean_std([e.get(m) for e in samples])
             row.update({f"{m}_mean": mean, f"{m}_std": std})
             row[f"{m}_paper_mean"] = ref.mean[m] if ref else math.nan
             row[f"{m}_paper_std"] = ref.std[m] if ref else math.nan
@@ -136,7 +141,7 @@ def summary_markdown(rows: Sequence[Mapping[str, Any]], *, title: str = "Evaluat
     for r in rows:
         cells = [
             r["env_id"],
-            str(r["episodes"]),
+            str(r["episodes"]) + (f" ({r['targets']} berries)" if r.get("targets") else ""),
             _rate(r["success_rate"], r["success_ci_low"], r["success_ci_high"]),
             _rate(r["damage_rate"], r["damage_ci_low"], r["damage_ci_high"]),
         ]

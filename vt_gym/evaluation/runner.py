@@ -100,7 +100,7 @@ def evaluate(
     progress: bool = True,
     title: str = "",
 ) -> EvaluationResult:
-    """Evaluate ``policy`` on ``env_ids`` (default: the seven Table I tasks that are registered).
+    """Evaluate ``policy`` on ``env_ids`` (default: the seven Table I tasks and PickGrapeFromBunch-v0).
 
     ``policy``: "baseline" (the paper's controller), "scripted", a path to an SB3 .zip, "module:attr", or a picklable
     factory ``f(env) -> object with predict``. ``workers``: processes (default os.cpu_count(); 0 = this process).
@@ -139,7 +139,15 @@ def evaluate(
                 plots.tactile_strip(
                     res.strip, plot_dir / f"strip_{name}.png", title=f"{name} seed {res.record['seed']}"
                 )
-            res.strip = None  # keep memory small: frames are on disk now
+            if res.grasp_plans and make_plots:  # PickGrapeFromBunch-v0: the point cloud and grasps of each berry
+                name = _short(res.record["env_id"])
+                for k, plan in enumerate(res.grasp_plans):
+                    plots.grasp_plan_plot(
+                        plan, plot_dir / f"grasps_{name}_{k + 1}.png",
+                        title=f"{name} seed {res.record['seed']}, berry {k + 1}: {len(plan['grasps'])} collision-free "
+                        "grasps in the approach cone (colour: score), chosen in red",
+                    )
+            res.strip = res.grasp_plans = None  # keep memory small: frames are on disk now
             results.append(res)
             write_jsonl_line(live, res.record)
             bar.update(_one_line(res.record))
@@ -157,6 +165,11 @@ def evaluate(
         "duration: simulated seconds from the start of state 1 (reference images) to the end of the episode "
         "(whole episode for policies without the paper's states)",
     ]
+    if any(r.get("targets") for r in records):
+        notes.append(
+            "multi-target tasks (PickGrapeFromBunch-v0): duration, compression and slips are per picked berry "
+            "(the paper's bunch row is over its three berries); duration from state 1 for that berry to its detachment"
+        )
     if skipped:
         notes.append(f"not registered in this build, skipped: {skipped}")
     (out / "summary.md").write_text(summary_markdown(rows, title=title or f"Evaluation of {spec.name}", notes=notes))

@@ -1,7 +1,7 @@
 """Which tasks to run and with which env kwargs, checked in the parent before any worker starts.
 
-Accepts ``vt_gym/LiftEgg-v0``, ``LiftEgg-v0`` or ``LiftEgg``. Ids from the default list (Table I) that are not
-registered yet are skipped with a warning; an id the user named explicitly must exist.
+Accepts ``vt_gym/LiftEgg-v0``, ``LiftEgg-v0`` or ``LiftEgg``. Ids from the default list (Table I and the grape
+bunch) that are not registered yet are skipped with a warning; an id the user named explicitly must exist.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from vt_gym.evaluation.paper import TABLE1_ENV_IDS
+from vt_gym.evaluation.paper import DEFAULT_ENV_IDS
 
 GYM_MAKE_KWARGS = ("max_episode_steps",)  # handled by gym.make itself, not by the env
 
@@ -37,12 +37,12 @@ def select_env_ids(env_ids: Sequence[str] | None) -> tuple[list[str], list[str]]
     """(ids to run, default ids skipped because they are not registered yet)."""
     if env_ids is None:
         ids = registered_ids()
-        run = [i for i in TABLE1_ENV_IDS if i in ids]
-        skipped = [i for i in TABLE1_ENV_IDS if i not in ids]
+        run = [i for i in DEFAULT_ENV_IDS if i in ids]
+        skipped = [i for i in DEFAULT_ENV_IDS if i not in ids]
         if skipped:
-            warnings.warn(f"skipping Table I task(s) not registered in this build: {skipped}", stacklevel=3)
+            warnings.warn(f"skipping default task(s) not registered in this build: {skipped}", stacklevel=3)
         if not run:
-            raise ValueError(f"none of the Table I tasks {list(TABLE1_ENV_IDS)} is registered")
+            raise ValueError(f"none of the default tasks {list(DEFAULT_ENV_IDS)} is registered")
         return run, skipped
     if isinstance(env_ids, str):
         env_ids = [env_ids]

@@ -96,12 +96,22 @@ class AntipodalSphereSampler:
     n_candidates: int = 96
     clearance_m: float = 0.004  # free space each side between gel and berry at the pre-grasp opening
     max_fit_residual_m: float = 0.003
+    # A grasp whose fingers come closer than this to an obstacle point is rejected: the camera sees only the near
+    # side of the neighbours, so their hidden parts reach further than the cloud says (0: any free grasp).
+    min_clearance_m: float = 0.0
+    # Score = cos(angle to the reference) + clearance_weight_per_m * min(clearance, clearance_cap_m).
+    clearance_weight_per_m: float = 20.0
+    clearance_cap_m: float = 0.01
 
     def __post_init__(self) -> None:
         if not 0.0 < self.cone_half_angle_deg <= 90.0:
             raise ValueError(f"cone_half_angle_deg must be in (0, 90], got {self.cone_half_angle_deg}")
         if self.n_candidates < 1:
             raise ValueError(f"n_candidates must be >= 1, got {self.n_candidates}")
+        for name in ("clearance_m", "min_clearance_m", "clearance_weight_per_m", "clearance_cap_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value}")
 
     def sample(
         self,
@@ -127,10 +137,11 @@ class AntipodalSphereSampler:
             phi = rng.random() * math.pi  # a closing axis and its opposite are the same grasp
             closing = math.cos(phi) * u + math.sin(phi) * v
             clearance = self._clearance(centre, approach, closing, opening, obstacles)
-            if clearance <= 0.0:
+            if clearance <= 0.0 or clearance < self.min_clearance_m:
                 continue
             alignment = float(np.dot(approach, reference))
-            score = alignment + min(clearance, 0.01) * 20.0  # up to +0.2 for 10 mm of free space around the fingers
+            # Default: up to +0.2 for 10 mm of free space around the fingers.
+            score = alignment + min(clearance, self.clearance_cap_m) * self.clearance_weight_per_m
             grasps.append(Grasp(centre, approach, closing, width, opening, score, clearance))
         grasps.sort(key=lambda g: g.score, reverse=True)
         return grasps

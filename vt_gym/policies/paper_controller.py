@@ -296,6 +296,59 @@ class PaperController:
         self._segment_start: np.ndarray | None = None
         self._settle_waited, self._still_frames, self._last_width = 0, 0, None
         self._tighten_left = 0
+        self.targets: list[dict[str, Any]] = []  # finished targets of a multi-target episode (see restart)
+        self._target_start_step = 0
+        self._target_slips_before = 0
+
+    def restart(self, motion_direction: Sequence[float] | None = None) -> None:
+        """A new target in the same episode (multi-target envs, e.g. PickGrapeFromBunch-v0 after each berry).
+
+        The env signals it with ``info["new_target"]`` once the gripper is at the next pre-grasp pose (and gives the
+        next pull in ``info["motion_direction"]``); the caller then calls this before the next ``predict``. The
+        finished target's bookkeeping is appended to :attr:`targets`; the sensors' ``tau_n`` is kept (same sensors,
+        calibrated once per episode) and the algorithm starts again at state 1 with ``k_s = 1``. ``slip_count`` and
+        ``state_log`` keep counting over the whole episode.
+        """
+        if self._tau_n is None:  # still calibrating: the first target has not started yet
+            if motion_direction is not None:
+                self._set_motion(motion_direction)
+            return
+        self._archive_target()
+        if motion_direction is not None:
+            self._set_motion(motion_direction)
+        self.touch_width_m = None
+        self.touch_time_s = None
+        self.k_s = 1.0
+        self._detectors = []
+        self._touched = [False] * len(self.sensor_keys)
+        self._segment_start = None
+        self._target_start_step = self.step_index
+        self._target_slips_before = self.slip_count
+        self._goto(ControllerState.REFERENCE, this_frame=True)
+
+    def _archive_target(self) -> None:
+        self.targets.append(self.current_target())
+
+    def current_target(self) -> dict[str, Any]:
+        """The current target's bookkeeping: slips, touch width/time, and when (s after the target began) state 1
+        started (the paper's clock)."""
+        ref_step = next((i for i, _, st in self.state_log if st is ControllerState.REFERENCE
+                         and i >= self._target_start_step), None)
+        return {
+            "slips": self.slip_count - self._target_slips_before,
+            "touch_width_m": self.touch_width_m,
+            "touch_time_s": self.touch_time_s,
+            "reference_offset_s": None if ref_step is None else (ref_step - self._target_start_step) * self.control_dt,
+        }
+
+    def _set_motion(self, motion_direction: Sequence[float]) -> None:
+        direction = np.asarray(motion_direction, dtype=np.float64)
+        norm = float(np.linalg.norm(direction)) if direction.shape == (3,) else math.nan
+        if not math.isfinite(norm) or norm == 0.0:
+            raise ValueError(f"motion_direction must be 3 finite numbers, not all zero, got {motion_direction!r}")
+        self.motion_direction = direction / norm
+        self._motion_action = _scale_to_limit(self.motion_direction * self.motion_speed_m_s * self.control_dt
+                                              / self.max_ee_step_m)
 
     @property
     def state(self) -> ControllerState:

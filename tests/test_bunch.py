@@ -1,0 +1,238 @@
+"""PickGrapeFromBunch-v0: the bunch scene, the camera + grasp-sampler pipeline, and three berries picked in a row.
+
+Real PyBullet FEM throughout. The fast tests build the bunch or reset the env (about 2 s each); the episode test runs
+the paper's controller over three berries (about 2 minutes on the 2-core machine) and is marked slow.
+"""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pybullet
+import pytest
+
+import vt_gym
+from vt_gym.bunch_env import PANDA_Q_HIGH, PANDA_Q_LOW, PickFromBunchEnv
+from vt_gym.grasping.sampler import AntipodalSphereSampler
+from vt_gym.sim.bunch import NEIGHBOUR_UPDATE_STEPS, GrapeBunch
+from vt_gym.sim.world import PhysicsConfig, make_client
+from vt_gym.tasks import PipelineSpec, load_task
+
+ENV_ID = "vt_gym/PickGrapeFromBunch-v0"
+PHYSICS = PhysicsConfig(time_step_s=1.0 / 720.0, substeps=12, deformable=True)
+NEIGHBOUR_STEPS = NEIGHBOUR_UPDATE_STEPS  # physics steps after which every neighbour has been read once
+
+
+@pytest.fixture
+def reset_env():
+    env = gym.make(ENV_ID)
+    env.reset(seed=0)
+    yield env
+    env.close()
+
+
+def _spawned_bunch(seed: int, **kwargs) -> tuple[GrapeBunch, object]:
+    client = make_client(PHYSICS)
+    bunch = GrapeBunch(**kwargs)
+    bunch.spawn(client, np.random.default_rng(seed))
+    return bunch, client
+
+
+def test_registered_with_its_own_env_class():
+    assert ENV_ID in vt_gym.ENV_IDS
+    env = gym.make(ENV_ID)
+    try:
+        assert isinstance(env.unwrapped, PickFromBunchEnv)
+        assert env.action_space.shape == (4,)
+        assert {"tactile_left", "tactile_right", "gripper_width", "ee_position"} <= set(env.observation_space.spaces)
+    finally:
+        env.close()
+
+
+def test_bunch_berries_are_fem_touching_neighbours_with_seeded_variation():
+    bunch, client = _spawned_bunch(0)
+    try:
+        assert len(bunch.berries) == 4 and len(bunch.back_ids) == 3
+        for berry in bunch.berries:  # real NeoHookean soft bodies
+            assert len(client.getMeshData(berry.body_id, flags=pybullet.MESH_DATA_SIMULATION_MESH)[1]) == 27
+        # Row neighbours are within the soft contact margins of each other (touching), not interpenetrating.
+        soft = [s for s in bunch.slots if s.soft]
+        for a, b in zip(soft, soft[1:]):
+            surface_gap = np.linalg.norm(a.centre_m - b.centre_m) - min(a.semi_axes_m) - min(b.semi_axes_m)
+            assert 0.0 < surface_gap <= 2 * bunch.collision_margin_m + 0.001 + 2 * bunch.placement_noise_m
+        for _ in range(360):  # 0.5 s: resting on each other they stay intact and stable
+            client.stepSimulation()
+        bunch.on_physics_step(_no_grip(), PHYSICS.time_step_s)
+        status = bunch.status()
+        assert not status.unstable and not status.damaged
+        assert status.extra["neighbour_peak_strain"] < 0.05
+        radii = [min(s.semi_axes_m) for s in soft]
+    finally:
+        client.disconnect()
+    again, client = _spawned_bunch(0)
+    other, client2 = _spawned_bunch(1)
+    try:
+        assert [min(s.semi_axes_m) for s in again.slots if s.soft] == radii  # same seed, same bunch
+        assert [min(s.semi_axes_m) for s in other.slots if s.soft] != radii  # another seed, another bunch
+    finally:
+        client.disconnect()
+        client2.disconnect()
+
+
+def _no_grip():
+    from vt_gym.sim.objects_base import GripState
+
+    return GripState(np.zeros(2), np.array([0.0, 0.0, 1.0]), np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.1]]))
+
+
+def test_pipeline_grasps_respect_the_cone_and_clear_the_neighbours(reset_env):
+    env = reset_env.unwrapped
+    plan = env.plans[-1]
+    cone = env.pipeline.cone_half_angle_deg
+    assert plan.chosen is not None and len(plan.grasps) >= 3
+    assert len(plan.target_points) > 100 and len(plan.obstacle_points) > 100  # the ROI holds neighbours too
+    for g in plan.grasps:
+        assert g.angle_to_deg(plan.reference_approach) <= cone + 1e-6
+        assert abs(float(g.approach @ g.closing_axis)) < 1e-9
+        assert g.clearance_m >= env.pipeline.grasp_min_clearance_m
+    # Best first; the chosen one is the best the arm reaches (every better one was rejected as unreachable).
+    assert all(a.score >= b.score for a, b in zip(plan.grasps, plan.grasps[1:]))
+    assert plan.grasps.index(plan.chosen) == plan.rejected_unreachable
+    # The fitted grasp centre is on the real berry (FEM centroid) within 1.5 mm.
+    assert np.linalg.norm(plan.chosen.center_m - env.bunch.target.grasp_point()) < 0.0015
+    # Independent of the point cloud: the chosen fingers keep clear of every neighbour's true FEM nodes ...
+    neighbours = [b for i, b in enumerate(env.bunch.berries) if i != env.bunch.target_index]
+    nodes = np.concatenate([b.nodes_m() for b in neighbours])
+    g = plan.chosen
+    assert AntipodalSphereSampler._clearance(g.center_m, g.approach, g.closing_axis, g.opening_m, nodes) > 0.0
+    # ... and after the simulated approach the hand is at the pre-grasp, within the Panda's joint limits,
+    # touching nothing: no contact with any berry, the target not yet squeezed.
+    robot = env.robot
+    assert np.linalg.norm(robot.ee_position_m() - g.center_m) < 0.001
+    q = np.array([s[0] for s in env.client.getJointStates(robot.body_id, robot.arm_joints)])
+    assert np.all(q >= PANDA_Q_LOW) and np.all(q <= PANDA_Q_HIGH)
+    for body in env.bunch.soft_body_ids() + env.bunch.back_ids:
+        assert not env.client.getContactPoints(bodyA=robot.body_id, bodyB=body)
+    (left, _), (right, _) = robot.gel_poses()
+    closing = (right - left) / np.linalg.norm(right - left)
+    assert abs(float(closing @ g.closing_axis)) > math.cos(math.radians(2.0))
+
+
+def test_grasp_plot_is_written(reset_env, tmp_path):
+    from vt_gym.evaluation.plots import grasp_plan_plot
+
+    path = grasp_plan_plot(reset_env.unwrapped.plans[-1].as_dict(), tmp_path / "grasps.png")
+    assert path.stat().st_size > 10_000
+
+
+def test_bad_parameters_give_clear_errors():
+    with pytest.raises(ValueError, match="n_targets"):
+        GrapeBunch(n_front=3, n_targets=4)
+    with pytest.raises(ValueError, match="n_front"):
+        GrapeBunch(n_front=1.5)
+    with pytest.raises(ValueError, match="front_direction"):
+        GrapeBunch(front_direction=(1.0, 1.0, 0.0))
+    with pytest.raises(ValueError, match="berry_radius_m"):
+        GrapeBunch(berry_radius_m=0.5)
+    with pytest.raises(ValueError, match="variety"):
+        GrapeBunch(variety="tomato")
+    with pytest.raises(ValueError, match="young_modulus_pa"):
+        GrapeBunch(young_modulus_pa=-1.0)
+    with pytest.raises(TypeError, match="unknown parameter"):
+        GrapeBunch(n_berries=5)
+    with pytest.raises(ValueError, match="cone_half_angle_deg"):
+        PipelineSpec(cone_half_angle_deg=0.0)
+    with pytest.raises(ValueError, match="camera_width"):
+        PipelineSpec(camera_width=10)
+    spec = load_task("pick_grape_from_bunch")
+    with pytest.raises(ValueError, match="roi_radius_m"):
+        spec.with_overrides(roi_radius_m=5.0)
+    with pytest.raises(TypeError, match="unknown parameter"):
+        gym.make(ENV_ID, camera_resolution=3)
+    with pytest.raises(ValueError, match="pick_from_bunch"):
+        PickFromBunchEnv("detach_black_grape")
+    # Pipeline parameters belong to the bunch task only.
+    with pytest.raises(TypeError, match="unknown parameter"):
+        load_task("detach_black_grape").with_overrides(roi_radius_m=0.05)
+
+
+@pytest.mark.slow
+def test_seeded_episode_picks_three_berries_without_damage():
+    """Paper Sec. IV-B: three consecutive black grapes detached from a bunch, none damaged."""
+    from vt_gym.evaluation.episode import EpisodeJob, run_episode
+    from vt_gym.evaluation.policy_spec import resolve_policy
+
+    result = run_episode(EpisodeJob(ENV_ID, seed=0, policy=resolve_policy("baseline"), capture_strip=True))
+    r = result.record
+    assert r["success"], r
+    assert not r["damaged"] and not r["unstable"] and not r["dropped"], r
+    targets = r["targets"]
+    assert len(targets) == 3 and len({t["berry"] for t in targets}) == 3
+    for t in targets:
+        assert t["slips"] >= 1  # a berry softer than the gel needs at least one tightening to come off
+        assert 5.0 < t["compression_pct"] < 35.0
+        assert t["peak_compression_strain"] < 0.30  # below the burst strain
+        assert 5.0 < t["duration_s"] < 80.0
+    assert len(result.grasp_plans) == 3 and all(p["chosen"] is not None for p in result.grasp_plans)
+
+
+def test_controller_restart_for_a_new_berry_keeps_calibration_and_counts():
+    """PaperController.restart: state 1 again, tau_n kept, the finished berry archived, the new pull used."""
+    from vt_gym.policies import ControllerState, PaperController
+
+    rng = np.random.default_rng(0)
+    ctl = PaperController(control_dt=1 / 60, max_ee_step_m=0.001, max_width_step_m=0.0005,
+                          motion_direction=(0.0, 0.0, 1.0), motion_speed_m_s=0.005, noise_frames=5,
+                          reference_frames=3, settle_frames=0)
+
+    def obs():
+        frames = {k: np.clip(120 + rng.normal(0, 7, (24, 32, 3)), 0, 255).astype(np.uint8)
+                  for k in ("tactile_left", "tactile_right")}
+        return {**frames, "gripper_width": np.array([0.03]), "ee_position": np.zeros(3)}
+
+    ctl.restart(motion_direction=(0.0, -1.0, 0.0))  # before calibration: only the pull changes, nothing archived
+    assert ctl.targets == [] and ctl.state is ControllerState.CALIBRATE_NOISE
+    while ctl.state is not ControllerState.CLOSE:
+        ctl.act(obs())
+    tau_n = ctl.tau_n
+    ctl.k_s, ctl.slip_count = 4.0, 2  # as after two slips on the first berry
+    ctl.restart(motion_direction=(1.0, 0.0, 0.0))
+    assert ctl.state is ControllerState.REFERENCE and ctl.tau_n == tau_n and ctl.k_s == 1.0
+    assert ctl.targets == [{"slips": 2, "touch_width_m": None, "touch_time_s": None,
+                            "reference_offset_s": pytest.approx(5 * 1 / 60 + 3 * 1 / 60, abs=1e-9)}]
+    np.testing.assert_allclose(ctl.motion_direction, (1.0, 0.0, 0.0))
+    for _ in range(3):
+        ctl.act(obs())
+    assert ctl.state is ControllerState.CLOSE and ctl.slip_count == 2
+    assert ctl.current_target()["slips"] == 0 and ctl.current_target()["reference_offset_s"] == 0.0
+
+
+def test_damage_of_a_neighbour_is_recorded_and_named():
+    """A neighbour squeezed beyond the burst strain, or torn off its pedicel, is damage of the bunch."""
+    bunch, client = _spawned_bunch(0)
+    try:
+        bunch.begin_target(1)
+        neighbour = bunch.berries[2]
+        for _ in range(NEIGHBOUR_STEPS):
+            bunch.on_physics_step(_no_grip(), PHYSICS.time_step_s)
+        assert not bunch.status().damaged
+        nodes = neighbour.nodes_m()
+        centre = nodes.mean(axis=0)
+        squeezed = centre + (nodes - centre) * np.array([0.6, 1.0, 1.0])  # 40 % along the row
+        client.resetMeshData(neighbour.body_id, vertices=squeezed.tolist())
+        for _ in range(NEIGHBOUR_STEPS):
+            bunch.on_physics_step(_no_grip(), PHYSICS.time_step_s)
+        status = bunch.status()
+        assert status.damaged and status.damage_cause.startswith("neighbour berry 2: burst"), status.damage_cause
+    finally:
+        client.disconnect()
+    bunch, client = _spawned_bunch(0)
+    try:
+        bunch.begin_target(0)
+        bunch.berries[3].detached = True
+        status = bunch.status()
+        assert status.damaged and "neighbour berry 3: torn off its pedicel" in status.damage_cause
+    finally:
+        client.disconnect()
