@@ -1,4 +1,4 @@
-"""The paper's controller on the FEM detach tasks: the grapes come off their pedicels without bursting."""
+"""The paper's controller on the FEM detach tasks: the tomato and the grapes come off their stems without bursting."""
 
 from __future__ import annotations
 
@@ -30,3 +30,17 @@ def test_black_grape_needs_more_tightening_than_white():
     white, black = GRAPES
     assert slips[black] > slips[white], slips
     assert compression[black] > compression[white], compression
+
+
+TOMATO = "vt_gym/DetachTomato-v0"
+
+
+@pytest.mark.slow
+def test_baseline_detaches_the_tomato_without_damage():
+    """The firm (1.5 MPa) tomato leaves a clear imprint at touch (about 0.14 N); the gripper keeps that squeeze when
+    it stops, slips are seen and tightened on, and it comes off its stem undamaged (Table I: 43.5 s, 0.67 slips)."""
+    info, policy = run_baseline(TOMATO, seed=0, max_episode_steps=3600)  # 60 s
+    assert info["success"], info
+    assert not info["damaged"] and not info["unstable"] and not info["dropped"]
+    assert info["object"]["detached"] == 1.0
+    assert policy.slip_count >= 1

@@ -466,14 +466,16 @@ class LaggingWorld(FakeWorld):
         self.width += (1.0 - self.lag) * (self.target - self.width)
 
 
-def test_touch_stops_the_gripper_where_it_is() -> None:
+def test_touch_stops_the_gripper_motor_where_it_is() -> None:
     world = LaggingWorld()
     rec = Recorder(make_controller(), world)
     rec.run_until(in_state(S.REFERENCE_HOLD))
+    target_at_touch = world.target
     rec.step()
-    # Like the Franka gripper's stop(): the target jumped back to the measured width, so nothing keeps squeezing.
-    assert world.target == pytest.approx(world.width, abs=2e-6)
-    assert rec.actions_in(S.CLOSE)[-1][3] > 0.0
+    # Like the Franka Hand's stop(): the motor (the width target) stays, the fingers keep their squeeze.
+    assert rec.actions_in(S.CLOSE)[-1][3] == 0.0
+    assert world.target == target_at_touch
+    assert world.width > world.target  # the lagging fingers are still pressed towards the target
 
 
 def test_holding_reference_waits_for_the_fingers_to_settle() -> None:

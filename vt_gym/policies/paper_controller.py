@@ -54,7 +54,6 @@ __all__ = ["ControllerState", "PaperController", "load_defaults"]
 
 SENSOR_KEYS: tuple[str, ...] = ("tactile_left", "tactile_right")
 _WIDTH_KEY, _EE_KEY = "gripper_width", "ee_position"
-_TARGET_KEY = "gripper_width_target"  # optional: lets the controller stop the gripper where it is
 MAX_SETTLE_FRAMES = 60  # never wait more than 1 s (at 60 Hz) for the gripper to come to rest
 
 
@@ -421,10 +420,9 @@ class PaperController:
             raise ValueError(
                 f"PaperController drives one env; got a batch of {first.shape[0]}"
             )
-        keys = (*needed, _TARGET_KEY) if _TARGET_KEY in observation else needed
         obs = {
             k: np.asarray(observation[k])[0] if batched else np.asarray(observation[k])
-            for k in keys
+            for k in needed
         }
         return obs, batched
 
@@ -510,17 +508,11 @@ class PaperController:
             self.touch_width_m = float(np.asarray(obs[_WIDTH_KEY]).reshape(-1)[0])
             self.touch_time_s = self.step_index * self.control_dt
             self._goto(ControllerState.REFERENCE_HOLD, this_frame=False)
-            return self._grip(self._stop_action(obs))
+            # Stop: the gripper's motor stays where it is (the Franka Hand's spindle drive is not backdrivable), so
+            # the fingers keep the squeeze they had at touch. Pulling the target back to the measured width would
+            # throw it away: on a firm fruit, whose contact PyBullet solves against a rigid pad, nothing was left.
+            return self._grip(0.0)
         return self._grip(self._close_action)
-
-    def _stop_action(self, obs: Mapping[str, Any]) -> float:
-        """Stop the fingers where they are, as the Franka gripper's stop() does: the width target jumps back to
-        the measured width (no-op when the env does not report its target)."""
-        if _TARGET_KEY not in obs:
-            return 0.0
-        width = float(np.asarray(obs[_WIDTH_KEY]).reshape(-1)[0])
-        target = float(np.asarray(obs[_TARGET_KEY]).reshape(-1)[0])
-        return float(np.clip((width - target) / self.max_width_step_m, -1.0, 1.0))
 
     def _still(self, obs: Mapping[str, Any]) -> bool:
         """True once the measured width has changed by at most settle_tolerance_m over settle_frames frames.

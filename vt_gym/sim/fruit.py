@@ -34,8 +34,17 @@ deformable world on this machine; the numbers are in the report of the change th
 Known limits, measured (two 18 x 24 mm box fingers, 50 g multibodies on force-limited constraints):
 * time step: a berry sliding between the gels under stem tension inverted tetrahedra at 1/360-1/600 s; at 1/720 s
   (the detach tasks' step) all 44 grip/pull trials (3 varieties, 6-8 grip widths from slipping to firm, 5 and
-  10 mm/s) stayed stable. Finer meshes (64, 125 nodes) blew up when released from the stem while gripped, whatever
-  the step, so the fruit has 27 nodes.
+  10 mm/s) stayed stable. Re-measured with the Panda's gravity compensation and a release after the pull (48 box-finger
+  trials: 3 varieties, 8 grip depths from slipping to firm, 5 and 10 mm/s, the 1.5 MPa tomato): unstable in 1/48 at
+  1/720 s, 9/48 at 1/600 s, 24/48 at 1/480 s; in the env at 1/360 s the white grape blew up as it came off its stem.
+  Finer meshes (64, 125 nodes) blew up when released from the stem while gripped, whatever the step, so the fruit
+  has 27 nodes; a 125-node tomato also ran at 0.8x real time in the env (27 nodes: 2.5x without rendering) and behaved
+  the same under the baseline (its contact is still one node per pad: a flat pad touches a convex fruit at one point).
+* cost: Bullet's step with the fruit pressed between the Panda's gels takes about 0.8 ms CPU per physics step, 54 us
+  without contact and 0.13 ms with two one-link box fingers instead of the 9-joint arm (the deformable solver
+  builds multibody contact Jacobians for every soft contact and solver iteration); at 12 steps per 1/60 s control
+  step that alone is 10 ms, which bounds the detach tasks' real-time factor at ~1.7 in a firm grip whatever the
+  Python side costs. The per-step Python here is about 0.11 ms CPU (mesh read, stability check, stem force).
 * stem tension while sliding: above ~1.5 N (white grape parameters) or ~1.3 N (black) a marginal grip blew up, so
   detach forces are at the low end of the literature's 1-4 N.
 * the tomato mesh has 24 mm between surface nodes: a finger closing 15-30 degrees off the mesh's x/y axes can press
@@ -58,6 +67,7 @@ Known limits, measured (two 18 x 24 mm box fingers, 50 g multibodies on force-li
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 import tempfile
@@ -73,6 +83,7 @@ from vt_gym.assets import asset_path
 from vt_gym.sim.objects_base import GripState, ObjectStatus
 from vt_gym.sim.quiet import quiet_c_stdout
 from vt_gym.sim.tetmesh import TetMesh, read_vtk, scaled, write_vtk
+from vt_gym.sim.world import bound
 
 
 @dataclass(frozen=True)
@@ -94,9 +105,12 @@ class Variety:
 # Sources. Sizes and masses: the paper's Experiments section (a tomato of about 6 cm, table grapes of about 2 cm) with
 # the density of fruit flesh (about 1.0-1.06 g/cm^3): a 6 x 6 x 5.2 cm ellipsoid of 1.02 g/cm^3 weighs 0.1 kg; the
 # white grape (2.1 x 2.1 x 2.4 cm, elongated like Italia/Thompson berries) 5.9 g; the black one is a little smaller
-# (2.0 x 2.0 x 2.2 cm, 4.8 g). Stiffness: apparent Young's modulus of whole-fruit compression, order 0.1-1 MPa for
-# ripe tomato and 0.05-0.3 MPa for grape berries (estimates; the paper only says grapes are much softer than the
-# DIGIT elastomer, tomatoes firmer); black softer than white, which is one reason it needs more tightenings (paper
+# (2.0 x 2.0 x 2.2 cm, 4.8 g). Stiffness: apparent Young's modulus of whole-fruit compression, 0.05-0.3 MPa for
+# grape berries (estimate; the paper says they are much softer than the DIGIT elastomer); tomato 1.5 MPa (estimate:
+# ripe tomatoes compressed between plates show about 2-10 N per mm at 1 mm, which the Hertz contact of a 3 cm radius
+# turns into E of about 0.7-3 MPa; 1.5 MPa gives 4.6 N/mm, three times the 0.5 MPa of the simulated DIGIT gel, so the
+# tomato imprints the gel like a firm object while a grape deforms itself); black softer than white, which is one
+# reason it needs more tightenings (paper
 # Table I: 2.67 vs 1.33 slips, 18.5 % vs 13.8 % compression). Poisson ratio 0.4: soft, water-rich tissue (estimate;
 # 0.3-0.49 in fruit texture literature). Pedicel detachment force: table-grape berries roughly 1-4 N in the literature
 # on berry drop/shatter; here white 1.0 N, black 1.3 N (a stronger pedicel, the other reason for more slips), kept
@@ -112,7 +126,7 @@ class Variety:
 # few millimetres (estimate: 400 N/m), but with 400-1000 N/m a black grape held at the limit of slipping blew up in
 # 2 of 8 grip trials, so the shipped value is the softest that passed all of them (measured).
 VARIETIES: dict[str, Variety] = {
-    "tomato": Variety("tomato.vtk", (0.030, 0.030, 0.026), 0.100, 3.0e5, 0.40, 0.005, 0.7, 2.0, 0.30, 3000.0),
+    "tomato": Variety("tomato.vtk", (0.030, 0.030, 0.026), 0.100, 1.5e6, 0.40, 0.005, 0.7, 2.0, 0.30, 3000.0),
     "white_grape": Variety("grape_white.vtk", (0.0105, 0.0105, 0.0120), 0.0059, 1.2e5, 0.40, 0.005, 0.6, 1.0, 0.30,
                            3000.0),
     "black_grape": Variety("grape_black.vtk", (0.0100, 0.0100, 0.0110), 0.0048, 0.8e5, 0.40, 0.005, 0.6, 1.3, 0.30,
@@ -160,36 +174,51 @@ class _AnchorReaction:
     Quasi-static balance of the anchored (infinite-mass) nodes: the anchors carry minus the elastic force the rest of
     the fruit pulls them with, minus their own weight. The stress is Bullet's stable Neo-Hookean first Piola-Kirchhoff
     stress P = mu' (1 - 1 / (I_C + 1)) F + (lambda' (J - 1) - 3/4 mu') cof(F), with the same mu', lambda'.
+
+    Evaluated every physics step, so it is written for few NumPy calls on (3, n) coordinate planes rather than with
+    batched 3x3 linear algebra (whose per-call overhead dominated at 48 tetrahedra): the elastic force of tetrahedron
+    t on its nodes is the columns of H = -V P Dm^-T, and only their sum over the anchored nodes is needed, which is
+    -V P (Dm^-T w) with w the anchored-node weights of the columns; g = V Dm^-T w is constant (rest shape).
     """
 
     def __init__(self, rest_nodes_m: np.ndarray, tets: np.ndarray, anchored: np.ndarray, mu: float, lam: float,
                  node_mass_kg: float) -> None:
         mask = np.zeros(len(rest_nodes_m), dtype=bool)
         mask[anchored] = True
-        touching = mask[tets].any(axis=1)
-        self._tets = tets[touching]
-        self._is_anchored = mask[self._tets]
-        dm = np.stack([rest_nodes_m[self._tets[:, k]] - rest_nodes_m[self._tets[:, 0]] for k in (1, 2, 3)], axis=2)
-        self._dm_inv = np.linalg.inv(dm)
-        self._dm_inv_t = np.transpose(self._dm_inv, (0, 2, 1))
-        self._rest_volume_m3 = np.abs(np.linalg.det(dm)) / 6.0
+        t = tets[mask[tets].any(axis=1)]
+        self._idx = tuple(np.ascontiguousarray(t[:, k]) for k in range(4))
+        dm = np.stack([rest_nodes_m[t[:, k]] - rest_nodes_m[t[:, 0]] for k in (1, 2, 3)], axis=2)
+        dm_inv = np.linalg.inv(dm)
+        volume = np.abs(np.linalg.det(dm)) / 6.0
+        weight = mask[t].astype(float)
+        w = weight[:, 1:] - weight[:, :1]  # node k's force is column k of H (k = 1..3), node 0's minus their sum
+        self._g = (volume[:, None] * np.einsum("nji,nj->ni", dm_inv, w)).T.copy()  # (3, n)
+        self._dm_inv = np.transpose(dm_inv, (1, 2, 0)).copy()  # (3, 3, n): F's column k = sum_r e_r dm_inv[r, k]
         self._mu, self._lam = mu, lam
         self._anchored_mass_kg = node_mass_kg * len(anchored)
 
     def __call__(self, nodes_m: np.ndarray, gravity_m_s2: np.ndarray) -> np.ndarray:
-        t = self._tets
-        ds = np.stack([nodes_m[t[:, k]] - nodes_m[t[:, 0]] for k in (1, 2, 3)], axis=2)
-        f = ds @ self._dm_inv
-        j = np.linalg.det(f)
-        i_c = np.einsum("nij,nij->n", f, f)
-        cof = j[:, None, None] * np.transpose(np.linalg.inv(f), (0, 2, 1))
+        x = nodes_m.T
+        i0, i1, i2, i3 = self._idx
+        x0 = x[:, i0]
+        e1, e2, e3 = x[:, i1] - x0, x[:, i2] - x0, x[:, i3] - x0
+        d = self._dm_inv
+        f0 = e1 * d[0, 0] + e2 * d[1, 0] + e3 * d[2, 0]
+        f1 = e1 * d[0, 1] + e2 * d[1, 1] + e3 * d[2, 1]
+        f2 = e1 * d[0, 2] + e2 * d[1, 2] + e3 * d[2, 2]
+        c12, c20, c01 = _cross(f1, f2), _cross(f2, f0), _cross(f0, f1)  # the columns of cof(F)
+        j = (f0 * c12).sum(axis=0)
+        i_c = (f0 * f0 + f1 * f1 + f2 * f2).sum(axis=0)
         c1 = self._mu * (1.0 - 1.0 / (i_c + 1.0))
         c2 = self._lam * (j - 1.0) - 0.75 * self._mu
-        piola = c1[:, None, None] * f + c2[:, None, None] * cof
-        h = -self._rest_volume_m3[:, None, None] * (piola @ self._dm_inv_t)  # columns: elastic force on nodes 1..3
-        forces = np.concatenate([-h.sum(axis=2)[:, None, :], np.transpose(h, (0, 2, 1))], axis=1)
-        elastic_on_anchored = (forces * self._is_anchored[:, :, None]).sum(axis=(0, 1))
-        return -elastic_on_anchored - self._anchored_mass_kg * gravity_m_s2
+        g0, g1, g2 = self._g
+        pg = c1 * (f0 * g0 + f1 * g1 + f2 * g2) + c2 * (c12 * g0 + c20 * g1 + c01 * g2)  # P g per tetrahedron
+        return pg.sum(axis=1) - self._anchored_mass_kg * gravity_m_s2
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross products of (3, n) column vectors (np.cross costs several times more at this size)."""
+    return np.array((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]))
 
 
 _SCALED_MESH_DIR: Path | None = None
@@ -361,6 +390,7 @@ class SoftFruit:
         self.deformation_m = 0.0
         self._closing_axis = np.array([0.0, 1.0, 0.0])
         self._closing_axis_in = self._closing_axis.copy()
+        self._closing_axis_obj: object = None
         self._rest_extent_m = 2.0 * self.semi_axes_m[1]  # until spawn measures the mesh
         self._nodes_m: np.ndarray | None = None
         self._anchor_ids: list[int] = []
@@ -390,6 +420,11 @@ class SoftFruit:
                 frictionCoeff=self.friction, collisionMargin=self.collision_margin_m)
         if self.body_id < 0:
             raise RuntimeError(f"loadSoftBody failed for {vtk_path}; is the world a deformable one?")
+        # Bound once: on_physics_step reads the mesh every physics step, and BulletClient's attribute lookup costs
+        # several microseconds a call.
+        self._get_mesh = functools.partial(bound(client, "getMeshData"), self.body_id,
+                                           flags=pybullet.MESH_DATA_SIMULATION_MESH)
+        self._reset_mesh = functools.partial(bound(client, "resetMeshData"), self.body_id)
         client.addUserData(self.body_id, "young_modulus_pa", str(self.young_modulus_pa))
         client.addUserData(self.body_id, "poisson_ratio", str(self.poisson_ratio))
         # The DIGIT model splats nodes closer than this to its gel (PyBullet keeps soft nodes about one margin off a
@@ -401,6 +436,7 @@ class SoftFruit:
         self._settled_centre_m = self._rest_centre_m.copy()
         self._rest_box_diag_m = float(np.linalg.norm(nodes.max(axis=0) - nodes.min(axis=0)))
         self._tets = mesh.tets
+        self._tet_flat = np.ascontiguousarray(mesh.tets.T.ravel())  # node indices of all 1st, 2nd, 3rd, 4th corners
         # Anchored: the stem node (furthest along the stem direction, the mesh's pole for an axis-aligned stem) and the
         # centre node, standing for the pedicel's brush / the fruit's vascular core running into the fruit. One node
         # alone is a ball joint: the fruit tipped over on it within seconds (6 mm in 6 s).
@@ -426,6 +462,7 @@ class SoftFruit:
         self._lateral_limit_sq = max(self.semi_axes_m) ** 2
         self._add_markers(client, nodes[stem_nodes].mean(axis=0))
         self._nodes_m = nodes
+        self._inv_n_nodes = 1.0 / len(nodes)
 
     def _add_markers(self, client: BulletClient, stem_point_m: np.ndarray) -> None:
         """Static, collision-free pedicel and branch bodies: the scene a camera (or a person) sees."""
@@ -447,7 +484,7 @@ class SoftFruit:
 
     def _read_nodes(self) -> np.ndarray:
         assert self._client is not None
-        _, verts = self._client.getMeshData(self.body_id, flags=pybullet.MESH_DATA_SIMULATION_MESH)
+        _, verts = self._get_mesh()
         return np.array(verts, dtype=float)
 
     def mark_rest(self) -> None:
@@ -496,8 +533,9 @@ class SoftFruit:
     def on_physics_step(self, grip: GripState, dt: float) -> None:
         """Read the mesh and update stem load, detachment, compression, damage, held/success/dropped, stability.
 
-        Every physics step, all checks: about 55 us with the 27-node mesh (getMeshData 3 us, resetMeshData and the
-        stem force while attached), against about 100-230 us for Bullet's step of the fruit in contact.
+        Every physics step, all checks: about 110 us CPU with the 27-node mesh (getMeshData 7 us, the stability check
+        18 us, the stem force and resetMeshData 65 us while attached), against about 800 us for Bullet's step of the
+        fruit pressed between the Panda's gels.
         """
         if self._client is None or self.unstable:
             return
@@ -505,14 +543,18 @@ class SoftFruit:
         if not self._check_stable(nodes):
             return
         self._nodes_m = nodes
-        axis = np.asarray(grip.closing_axis, dtype=float)
-        norm = math.sqrt(float(axis @ axis))
-        if norm > 1e-9 and not np.array_equal(axis, self._closing_axis_in):
-            self._closing_axis_in = axis.copy()
-            self._closing_axis = axis / norm
-            self._rest_extent_m = self.rest_diameter_along(self._closing_axis)
+        # The env hands over a new axis array once per control step; the same object is taken as unchanged (an
+        # array mutated in place would not be seen).
+        if grip.closing_axis is not self._closing_axis_obj:
+            self._closing_axis_obj = grip.closing_axis
+            axis = np.asarray(grip.closing_axis, dtype=float)
+            norm = math.sqrt(float(axis @ axis))
+            if norm > 1e-9 and not np.array_equal(axis, self._closing_axis_in):
+                self._closing_axis_in = axis.copy()
+                self._closing_axis = axis / norm
+                self._rest_extent_m = self.rest_diameter_along(self._closing_axis)
         forces = np.asarray(grip.normal_forces_n, dtype=float)
-        self.squeeze_force_n = float(forces.mean()) if forces.size else 0.0
+        self.squeeze_force_n = float(forces.sum()) / forces.size if forces.size else 0.0
         self.peak_squeeze_force_n = max(self.peak_squeeze_force_n, self.squeeze_force_n)
 
         if not self.detached:
@@ -536,7 +578,7 @@ class SoftFruit:
             self.damaged = True
             self.damage_cause = f"bruise: compression strain {strain:.3f} > limit {self.bruise_strain:.3f}"
 
-        centre = nodes.mean(axis=0)
+        centre = nodes.sum(axis=0) * self._inv_n_nodes
         self.held = self._between_fingers(centre, grip) and (
             (forces.size == 2 and float(forces.min()) > _HELD_FORCE_N) or strain > _HELD_STRAIN)
         if self.detached:
@@ -557,7 +599,7 @@ class SoftFruit:
         target = pull_on_stem / self.stem_stiffness_n_m
         self._stem_offset_m = self._stem_offset_m + self._stem_gain * (target - self._stem_offset_m)
         nodes[self._anchored] = self._anchor_rest_m + self._stem_offset_m
-        self._client.resetMeshData(self.body_id, vertices=nodes.tolist())
+        self._reset_mesh(vertices=nodes.tolist())
         self.stem_tension_n = -self.stem_stiffness_n_m * float(self._stem_offset_m @ self.stem_direction)
         self.peak_stem_tension_n = max(self.peak_stem_tension_n, self.stem_tension_n)
 
@@ -576,22 +618,28 @@ class SoftFruit:
         return 0.0 < s < length and lateral_sq < self._lateral_limit_sq
 
     def _check_stable(self, nodes: np.ndarray) -> bool:
-        """NaN, runaway or inverted mesh -> unstable (latched). The distance test uses the bounding box's far corner."""
+        """NaN, runaway or inverted mesh -> unstable (latched). The distance test uses the bounding box's far corner.
+
+        Runs every physics step, so it is a handful of NumPy calls (a NaN or inf propagates into the box sums).
+        """
         cause = ""
         hi, lo = nodes.max(axis=0), nodes.min(axis=0)
         far = np.maximum(hi - self._rest_centre_m, self._rest_centre_m - lo)
-        if nodes.shape != self._rest_nodes_m.shape or not (np.isfinite(hi).all() and np.isfinite(lo).all()):
+        span = hi - lo
+        far_sq, span_sq = float(far @ far), float(span @ span)
+        if nodes.shape != self._rest_nodes_m.shape or not math.isfinite(far_sq + span_sq):
             cause = "non-finite node positions"
-        elif float(far @ far) > _UNSTABLE_DISTANCE_M**2:
+        elif far_sq > _UNSTABLE_DISTANCE_M**2:
             cause = f"the mesh reached more than {_UNSTABLE_DISTANCE_M} m from its rest centre"
-        elif float((hi - lo) @ (hi - lo)) > (_UNSTABLE_BOX_GROWTH * self._rest_box_diag_m) ** 2:
+        elif span_sq > (_UNSTABLE_BOX_GROWTH * self._rest_box_diag_m) ** 2:
             cause = f"bounding box grew more than {_UNSTABLE_BOX_GROWTH}x"
         else:
-            t = self._tets
-            x0 = nodes[t[:, 0]]
-            a, b, c = nodes[t[:, 1]] - x0, nodes[t[:, 2]] - x0, nodes[t[:, 3]] - x0
-            det = (a[:, 0] * (b[:, 1] * c[:, 2] - b[:, 2] * c[:, 1]) - a[:, 1] * (b[:, 0] * c[:, 2] - b[:, 2] * c[:, 0])
-                   + a[:, 2] * (b[:, 0] * c[:, 1] - b[:, 1] * c[:, 0]))
+            n = len(self._tets)
+            x = nodes.T.take(self._tet_flat, axis=1)  # (3, 4 n): corners 0, 1, 2, 3 of every tetrahedron
+            x0 = x[:, :n]
+            a, b, c = x[:, n:2 * n] - x0, x[:, 2 * n:3 * n] - x0, x[:, 3 * n:] - x0
+            det = (a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2])
+                   + a[2] * (b[0] * c[1] - b[1] * c[0]))
             if float(det.min()) <= 0.0:
                 cause = "an inverted tetrahedron"
         if cause:

@@ -10,7 +10,9 @@ Resolution (measured with pybullet 3.2.7 on this 2-core machine, see vt_gym.sim.
 ``divisions=2``: 27 nodes, 48 tetrahedra, a node on each pole and on each face centre (the +-x, +-y, +-z axes), surface
 node spacing = a quarter great circle / 2 (7.9 mm on a 2 cm grape, 24 mm on a 6 cm tomato). Finer meshes (64 nodes
 at divisions 3, 125 at 4) were 6-20x slower in finger contact and, worse, blew up (inverted tetrahedra) in most trials
-when the fruit was released from its stem while gripped; divisions 2 survived those trials. A flat finger pressing
+when the fruit was released from its stem while gripped; divisions 2 survived those trials. (Re-measured for the
+tomato in its detach task: at divisions 4 the episode ran at 0.8x real time instead of 2.6x and the contact did not
+change: a flat pad touches a convex fruit at one node either way.) A flat finger pressing
 along a mesh axis always meets the face-centre node, so it cannot pass through; pressing between nodes of the coarse
 tomato mesh (a closing axis 15-30 deg off the x/y axes) is not covered and is documented in the fruit module.
 
