@@ -236,3 +236,27 @@ def test_damage_of_a_neighbour_is_recorded_and_named():
         assert status.damaged and "neighbour berry 3: torn off its pedicel" in status.damage_cause
     finally:
         client.disconnect()
+
+
+class _CountingSampler:
+    """A plug-in sampler (the GraspSampler protocol): delegates to the antipodal one and counts its calls."""
+
+    def __init__(self) -> None:
+        self.inner = AntipodalSphereSampler()
+        self.calls = 0
+
+    def sample(self, target_points, obstacle_points, reference_approach, rng):
+        self.calls += 1
+        return self.inner.sample(target_points, obstacle_points, reference_approach, rng)
+
+
+def test_a_plug_in_grasp_sampler_replaces_the_default():
+    sampler = _CountingSampler()
+    env = gym.make(ENV_ID, grasp_sampler=sampler)
+    try:
+        env.reset(seed=0)
+        assert env.unwrapped.sampler is sampler and sampler.calls >= 1
+    finally:
+        env.close()
+    with pytest.raises(TypeError, match="grasp_sampler must have a sample"):
+        gym.make(ENV_ID, grasp_sampler=object())

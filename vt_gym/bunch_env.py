@@ -39,7 +39,7 @@ import numpy as np
 from vt_gym.env import TactileManipulationEnv
 from vt_gym.grasping.camera import DepthCamera
 from vt_gym.grasping.pipeline import GraspPlan, hand_orientations, plan_grasp
-from vt_gym.grasping.sampler import AntipodalSphereSampler
+from vt_gym.grasping.sampler import AntipodalSphereSampler, GraspSampler
 from vt_gym.sim.bunch import GrapeBunch
 from vt_gym.sim.objects_base import ObjectStatus
 from vt_gym.sim.robot import DOWNWARD_ORIENTATION
@@ -69,7 +69,9 @@ class PickFromBunchEnv(TactileManipulationEnv):
     """
 
     def __init__(self, task: str | TaskSpec = "pick_grape_from_bunch", render_mode: str | None = None,
-                 **overrides: Any) -> None:
+                 grasp_sampler: GraspSampler | None = None, **overrides: Any) -> None:
+        """``grasp_sampler``: any :class:`vt_gym.grasping.GraspSampler` (e.g. a learned one) instead of the
+        antipodal sampler built from the spec's ``[pipeline]`` table (``gym.make(..., grasp_sampler=s)``)."""
         spec = task if isinstance(task, TaskSpec) else load_task(task)
         if spec.kind != "pick_from_bunch" or spec.object_type != "grape_bunch":
             raise ValueError(f"PickFromBunchEnv needs a pick_from_bunch task with a grape_bunch, got {spec.id!r}")
@@ -77,7 +79,10 @@ class PickFromBunchEnv(TactileManipulationEnv):
         pipeline = self.task.pipeline
         assert pipeline is not None
         self.pipeline: PipelineSpec = pipeline
-        self.sampler = AntipodalSphereSampler(
+        if grasp_sampler is not None and not callable(getattr(grasp_sampler, "sample", None)):
+            raise TypeError(f"grasp_sampler must have a sample(target_points, obstacle_points, reference_approach, "
+                            f"rng) method (vt_gym.grasping.GraspSampler), got {type(grasp_sampler).__name__}")
+        self.sampler: GraspSampler = grasp_sampler or AntipodalSphereSampler(
             cone_half_angle_deg=pipeline.cone_half_angle_deg, n_candidates=int(pipeline.grasp_candidates),
             clearance_m=pipeline.grasp_clearance_m, min_clearance_m=pipeline.grasp_min_clearance_m,
             clearance_cap_m=pipeline.grasp_clearance_cap_m)

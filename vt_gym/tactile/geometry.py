@@ -79,7 +79,7 @@ GEL_CONTACT_Z_M = 3e-3
 GEL_POISSON = 0.5
 DEFAULT_SOFT_POISSON = 0.4  # fruit tissue, when a soft body does not publish poisson_ratio
 RIGID_MODULUS_PA = 1e9
-REUSE_TOLERANCE_RAD = 1e-5
+REUSE_TOLERANCE_RAD = 8e-5  # 1 um at the 12 mm half-width of the gel, as the position tolerance
 
 @dataclass(frozen=True)
 class ContactPatch:
@@ -279,14 +279,17 @@ class GelGeometry:
         """Links of a rigid body measured through one height field, or [] for the exact per-link path.
 
         A body whose joints are all fixed moves as one piece, so one field in its base frame covers all its
-        primitive links (a ridged connector: core plus ridge links). Worth it when there is more than one
-        primitive or a hull; a single primitive is intersected exactly and cheaply every frame.
+        primitive links (a ridged connector: core plus ridge links).
         """
         if info.assembly is None:
             n = self._pb.getNumJoints(body)
             fixed = self._is_rigid(info, body)
             links = [link for link in range(-1, n) if self._shapes(info, body, link)] if fixed else []
-            info.assembly = links
+            shapes = [sh for link in links for sh in self._shapes(info, body, link)]
+            # One curved primitive touches the gel in a small patch, which is intersected exactly for less than a
+            # field costs to build; flat faces (boxes), compounds and hulls are where the field pays.
+            curved = len(shapes) == 1 and shapes[0].kind in (_SPHERE, _CAPSULE, _CYLINDER)
+            info.assembly = [] if curved else links
         return info.assembly
 
     def _is_rigid(self, info: _BodyInfo, body: int) -> bool:
