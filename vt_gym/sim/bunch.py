@@ -80,14 +80,8 @@ _FEM_KEYS = (
 class BunchBerry(SoftFruit):
     """A SoftFruit whose pedicel runs to the bunch's lateral; the bunch draws the rachis, so no branch of its own."""
 
-    def _add_markers(self, client: BulletClient, stem_point_m: np.ndarray) -> None:
-        quat = _quat_z_to(self.stem_direction)
-        centre = stem_point_m + self.stem_direction * (self.pedicel_length_m / 2.0)
-        vis = client.createVisualShape(pybullet.GEOM_CYLINDER, radius=self.pedicel_radius_m,
-                                       length=self.pedicel_length_m, rgbaColor=[0.45, 0.6, 0.25, 1.0])
-        self.pedicel_id = client.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=vis,
-                                                 basePosition=centre.tolist(), baseOrientation=quat)
-        self.branch_id = -1
+    def _add_branch(self, client: BulletClient, stem_point_m: np.ndarray) -> None:
+        self.branch_id = -1  # the bunch's rachis is drawn once for all berries
 
     def strain_any_axis(self) -> float:
         """Largest compression strain of the mesh along a world axis: a squeeze or push from any side."""

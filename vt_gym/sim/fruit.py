@@ -472,6 +472,10 @@ class SoftFruit:
                                        length=self.pedicel_length_m, rgbaColor=[0.45, 0.6, 0.25, 1.0])
         self.pedicel_id = client.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=vis,
                                                  basePosition=pedicel_centre.tolist(), baseOrientation=quat)
+        self._add_branch(client, stem_point_m)
+
+    def _add_branch(self, client: BulletClient, stem_point_m: np.ndarray) -> None:
+        """The visual branch the pedicel hangs from (a bunch draws its own rachis instead)."""
         branch_centre = stem_point_m + self.stem_direction * (self.pedicel_length_m + self.branch_radius_m)
         # The branch runs across the stem, along the world axis most perpendicular to it.
         across = np.eye(3)[int(np.argmin(np.abs(self.stem_direction)))]

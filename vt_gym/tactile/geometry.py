@@ -33,6 +33,7 @@ The sensor reads the broadphase as left by the last ``stepSimulation``/reset; th
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -303,20 +304,30 @@ class GelGeometry:
 
     def _assembly_depth(self, origin: np.ndarray, rot: np.ndarray, body: int, info: _BodyInfo) -> Part | None:
         """Indentation of a rigid assembly (see _assembly_links) from its height field, rebuilt when needed."""
+
+        def build(rel_pos: np.ndarray, rel_rot: np.ndarray) -> HeightField:
+            placements = [(*self._link_pose(body, link), self._shapes(info, body, link)) for link in info.assembly]
+            return self._build_field(origin, rot, placements, rel_pos, rel_rot)
+
+        return self._field_part(origin, rot, body, _ASSEMBLY, build)
+
+    def _field_part(
+        self, origin: np.ndarray, rot: np.ndarray, body: int, kind: int,
+        build: Callable[[np.ndarray, np.ndarray], HeightField],
+    ) -> Part | None:
+        """A rigid body's indentation from its height field of ``kind``: reused while the body has not moved,
+        moved with it while the field covers the move, ``build(rel_pos, rel_rot)`` anew otherwise."""
+        info = self._info[body]
         base_pos, base_rot = self._link_pose(body, -1)
         rel_pos, rel_rot = rot.T @ (base_pos - origin), rot.T @ base_rot
-        key = (body, _ASSEMBLY)
+        key = (body, kind)
         reused = self._reused(key, rel_pos, rel_rot, info.scale)
         if reused is not None:
             return reused[0]
-        part = None
         field = self._fields.get(key)
-        valid = False
-        if field is not None:
-            valid, part = field.depth(rel_pos, rel_rot)
+        valid, part = field.depth(rel_pos, rel_rot) if field is not None else (False, None)
         if not valid:
-            placements = [(*self._link_pose(body, link), self._shapes(info, body, link)) for link in info.assembly]
-            field = self._build_field(origin, rot, placements, rel_pos, rel_rot)
+            field = build(rel_pos, rel_rot)
             self._fields[key] = field
             part = field.depth(rel_pos, rel_rot)[1]
         if part is not None and info.scale != 1.0:
@@ -623,23 +634,9 @@ class GelGeometry:
         held or sliding mesh object costs rays only when it has moved too far. The field holds the body's own
         surface: a ray that first meets another object counts as a miss for it.
         """
-        info = self._info[body]
-        base_pos, base_rot = self._link_pose(body, -1)
-        rel_pos, rel_rot = rot.T @ (base_pos - origin), rot.T @ base_rot
-        key = (body, _RAY_ASSEMBLY)
-        reused = self._reused(key, rel_pos, rel_rot, info.scale)
-        if reused is not None:
-            return reused[0]
-        field = self._fields.get(key)
-        valid, part = field.depth(rel_pos, rel_rot) if field is not None else (False, None)
-        if not valid:
-            field = self._build_ray_field(origin, rot, body, links, rel_pos, rel_rot, ignore)
-            self._fields[key] = field
-            part = field.depth(rel_pos, rel_rot)[1]
-        if part is not None and info.scale != 1.0:
-            part = (part[0], part[1], part[2] * np.float32(info.scale))
-        self._part_cache[key] = (rel_pos, rel_rot, part, info.scale)
-        return part
+        return self._field_part(
+            origin, rot, body, _RAY_ASSEMBLY,
+            lambda rel_pos, rel_rot: self._build_ray_field(origin, rot, body, links, rel_pos, rel_rot, ignore))
 
     def _build_ray_field(
         self, origin: np.ndarray, rot: np.ndarray, body: int, links: list[int], rel_pos: np.ndarray,
