@@ -1,9 +1,10 @@
-"""Reuse a rigid link's surface heights while it moves a little relative to the gel (a held, creeping object).
+"""Reuse a rigid body's surface heights while it moves a little relative to the gel (a held, creeping object).
 
-A link made of many primitives (the rough connector's ridges) or of a hull costs a millisecond or more to
-intersect with the gel's rays, and a held object creeps by micrometres every frame, so the exact per-frame
-result can almost never be reused as is. But a rigid surface does not change: its height above the gel plane,
-sampled once on a fine grid (the renderer's supersampling pitch) around the contact, can be moved with the link.
+A body made of many primitives (the rough connector's ridges), a hull or a mesh costs a millisecond or more to
+intersect with the gel's rays, and a held object creeps and rocks by micrometres every frame, so the exact
+per-frame result can almost never be reused as is. But a rigid surface does not change: its height above the gel
+plane, sampled once around the contact (on the renderer's 5x supersampling grid, or one ray per sample for meshes),
+can be moved with the body.
 
 For a small relative motion (new -> old gel coordinates ``q0 = D q + e``, D close to the identity) a point
 (x, y) of the gel sees the surface at height::
