@@ -348,29 +348,16 @@ class GelGeometry:
         hx, hy = cfg.sensing_width_m / 2, cfg.sensing_height_m / 2
         empty = HeightField(np.zeros((0, 0), np.float32), 0, 0, fine, rel_pos, rel_rot, (hx, hy),
                             cfg.gel_thickness_m)  # nothing near the gel: no need to look again until it moves
-        lift = np.array([0.0, 0.0, FIELD_MARGIN_M])
-        placed = []
-        lo = np.array([np.inf, np.inf])
-        hi = -lo
+        placed: list = []
         for com_pos, com_rot, shapes in placements:
             if not (np.all(np.isfinite(com_pos)) and np.all(np.isfinite(com_rot))):
                 return empty
-            for s in shapes:
-                centre = rot.T @ (com_pos + com_rot @ s.pos - origin)
-                srot = rot.T @ com_rot @ s.rot
-                extra = None
-                if s.kind == _HULL:  # faces in a frame lowered by the margin: heights come back + FIELD_MARGIN_M
-                    extra = _lower_faces(s, centre - lift, srot)
-                    window = None if extra is None else (extra[3].min(0), extra[3].max(0))
-                else:
-                    window = _below_plane_window(s, centre - lift, srot)
-                if window is None:
-                    continue
-                placed.append((s, centre, srot, extra, window))
-                lo = np.minimum(lo, window[0])
-                hi = np.maximum(hi, window[1])
+            # Windows below z = FIELD_MARGIN_M; hull faces placed in a frame lowered by it (heights come back +).
+            placed += _place_shapes(origin, rot, com_pos, com_rot, shapes, FIELD_MARGIN_M)
         if not placed:
             return empty
+        lo = np.min([p[4][0] for p in placed], axis=0)
+        hi = np.max([p[4][1] for p in placed], axis=0)
         window = fine.stored_window(lo, hi, (hx, hy), FIELD_BORDER_M)
         if window is None:
             return empty
@@ -387,25 +374,11 @@ class GelGeometry:
     ) -> Part | None:
         if not (np.all(np.isfinite(com_pos)) and np.all(np.isfinite(com_rot))):
             return None
-        placed = []
-        lo = np.array([np.inf, np.inf])
-        hi = -lo
-        for s in shapes:
-            centre = rot.T @ (com_pos + com_rot @ s.pos - origin)
-            srot = rot.T @ com_rot @ s.rot  # shape axes in the gel frame (columns)
-            extra = None
-            if s.kind == _HULL:
-                extra = _lower_faces(s, centre, srot)
-                window = None if extra is None else (extra[3].min(0), extra[3].max(0))
-            else:
-                window = _below_plane_window(s, centre, srot)
-            if window is None:
-                continue
-            placed.append((s, centre, srot, extra, window))
-            lo = np.minimum(lo, window[0])
-            hi = np.maximum(hi, window[1])
+        placed = _place_shapes(origin, rot, com_pos, com_rot, shapes, 0.0)
         if not placed:
             return None
+        lo = np.min([p[4][0] for p in placed], axis=0)
+        hi = np.max([p[4][1] for p in placed], axis=0)
         cfg = self.config
         lo = np.maximum(lo, (-cfg.sensing_width_m / 2, -cfg.sensing_height_m / 2))
         hi = np.minimum(hi, (cfg.sensing_width_m / 2, cfg.sensing_height_m / 2))
@@ -850,6 +823,30 @@ class GelGeometry:
 
 
 # ---------------------------------------------------------------------------------------------------- primitives
+def _place_shapes(
+    origin: np.ndarray, rot: np.ndarray, com_pos: np.ndarray, com_rot: np.ndarray, shapes: list[_Shape],
+    lift_m: float,
+) -> list[tuple]:
+    """(shape, centre, axes, hull faces, xy window) in the gel frame of each shape reaching below z = lift_m.
+
+    Hull faces are selected in a frame lowered by ``lift_m``, so their heights come back ``lift_m`` low.
+    """
+    lift = np.array([0.0, 0.0, lift_m])
+    placed = []
+    for s in shapes:
+        centre = rot.T @ (com_pos + com_rot @ s.pos - origin)
+        srot = rot.T @ com_rot @ s.rot  # shape axes in the gel frame (columns)
+        extra = None
+        if s.kind == _HULL:
+            extra = _lower_faces(s, centre - lift, srot)
+            window = None if extra is None else (extra[3].min(0), extra[3].max(0))
+        else:
+            window = _below_plane_window(s, centre - lift, srot)
+        if window is not None:
+            placed.append((s, centre, srot, extra, window))
+    return placed
+
+
 def _below_plane_window(s: _Shape, centre: np.ndarray, srot: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """Gel-frame (x, y) bounds of the part of a shape below z = 0, or None if it is entirely above."""
     if s.kind == _SPHERE:
