@@ -7,12 +7,15 @@ noise included, comes from ``self.np_random``.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from vt_gym.sim.gravity import LinkForces, object_weights
+from vt_gym.sim.kinematics import ArmKinematics
 from vt_gym.sim.objects_base import GripState, ObjectStatus, SceneObject
 from vt_gym.sim.robot import MAX_WIDTH_M, PandaDigit
 from vt_gym.sim.world import bound, build_world, make_client
@@ -61,10 +64,10 @@ class TactileManipulationEnv(gym.Env):
         self.client = make_client(self.task.physics)
         self._step_simulation = bound(self.client, "stepSimulation")
         self._base_pose = bound(self.client, "getBasePositionAndOrientation")
-        self._link_state = bound(self.client, "getLinkState")
-        self._joint_states = bound(self.client, "getJointStates")
         self._closed = False
         self.robot: PandaDigit | None = None
+        self._kinematics: ArmKinematics | None = None  # the arm's kinematic twin, kept across episodes
+        self._object_weights: LinkForces | None = None
         self.object: SceneObject | None = None
         self.sensors: list = []
         self._last_obs: dict[str, np.ndarray] | None = None
@@ -91,21 +94,19 @@ class TactileManipulationEnv(gym.Env):
         self.object = self.task.make_object()
         self.object.spawn(self.client, self.np_random)
         self._settle()
-        self.robot = PandaDigit(self.client, self.task.robot, physics.time_step_s)
+        self.robot = PandaDigit(self.client, self.task.robot, physics.time_step_s, self._kinematics)
+        self._kinematics = self.robot.kinematics
+        self._object_weights = self._weights_as_forces()
         self._place_robot()
-        for link in getattr(self.object, "tactile_only_links", []):
-            for robot_link in self.robot.pad_links + self.robot.housing_links:
-                self.client.setCollisionFilterPair(self.robot.body_id, self.object.body_id, robot_link, link, 0)
         self.sensors = self._make_sensors() if self._tactile_enabled else []
         self._t = 0.0
         self._steps = 0
         self._touch_time_s: float | None = None
         self._touch_width_m: float | None = None
-        self._width_m = self.robot.gripper_width_m()
         self._progress_m = 0.0
         self._unstable = False
         self._unstable_cause = ""
-        self._update_closing_axis()
+        self._read_robot()
         self._grip = self._measure_grip()
         self._ee_force = np.zeros(3)
         obs = self._observe()
@@ -120,6 +121,19 @@ class TactileManipulationEnv(gym.Env):
         # Not along the closing axis (world y): the stiff arm would press one finger into the object first.
         offset = self.np_random.uniform(-jitter, jitter, size=3) * np.array([1.0, 0.0, 1.0])
         self.robot.reset(self.object.grasp_point() + offset, self.task.grasp.pregrasp_width_m)
+
+    def _weights_as_forces(self) -> LinkForces | None:
+        """In a rigid world: zero gravity, the objects' weights as forces, no compensation needed for the robot.
+
+        The same physics as gravity plus the robot's compensation, for a fifth of a rigid task's Python time
+        (vt_gym.sim.gravity). A deformable world keeps its gravity (FEM nodes take no per-node forces).
+        """
+        if self.task.physics.deformable:
+            return None
+        weights = object_weights(self.client, [self.robot.body_id], self.task.physics.gravity_m_s2)
+        self.client.setGravity(0.0, 0.0, 0.0)
+        self.robot.gravity_compensation = None
+        return weights
 
     def _settle(self) -> None:
         """Let the object come to rest on its support before the robot arrives and the episode's clock starts."""
@@ -148,24 +162,30 @@ class TactileManipulationEnv(gym.Env):
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (4,):
             raise ValueError(f"action must have shape (4,) = (dx, dy, dz, dwidth) in [-1, 1], got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite (no NaN or inf), got {a.tolist()}")
-        a = np.clip(a, -1.0, 1.0)
+        values = a.tolist()
+        if not all(map(math.isfinite, values)):
+            raise ValueError(f"action must be finite (no NaN or inf), got {values}")
+        # np.minimum/np.maximum and min/max: np.clip's Python wrapper costs a few us per call, 1-2 % of a step
+        a = np.minimum(np.maximum(a, -1.0), 1.0)
         robot = self.robot
-        robot.ee_target_m = np.clip(robot.ee_target_m + a[:3] * self.max_ee_step_m, WORKSPACE_LOW, WORKSPACE_HIGH)
-        robot.width_target_m = float(np.clip(robot.width_target_m + a[3] * self.max_width_step_m, 0.0, MAX_WIDTH_M))
+        robot.ee_target_m = np.minimum(np.maximum(robot.ee_target_m + a[:3] * self.max_ee_step_m, WORKSPACE_LOW),
+                                       WORKSPACE_HIGH)
+        width = robot.width_target_m + min(max(values[3], -1.0), 1.0) * self.max_width_step_m
+        robot.width_target_m = min(max(width, 0.0), MAX_WIDTH_M)
         robot.command_arm()
         before = self._object_position()
         dt = self.task.physics.time_step_s
         step_simulation = self._step_simulation
+        weights = self._object_weights
         for _ in range(self.task.physics.substeps):
             robot.drive_gripper()
+            if weights is not None:
+                weights.apply()
             step_simulation()
             self._grip = self._measure_grip()
             self.object.on_physics_step(self._grip, dt)
+        self._read_robot()
         self._check_unstable()
-        self._update_closing_axis()
-        self._width_m = robot.gripper_width_m()  # measured once per step; read by touch, observation and info
         self._t += self.control_dt
         self._steps += 1
         status = self.object.status()
@@ -191,6 +211,8 @@ class TactileManipulationEnv(gym.Env):
     def close(self) -> None:
         if not self._closed:
             self._closed = True
+            if self._kinematics is not None:
+                self._kinematics.close()
             try:
                 self.client.disconnect()
             except Exception:  # noqa: BLE001 - already gone
@@ -212,23 +234,26 @@ class TactileManipulationEnv(gym.Env):
             normal_forces_n=normal, closing_axis=self._closing_axis, finger_positions=self._finger_positions
         )
 
-    def _update_closing_axis(self) -> None:
-        (p_left, _), (p_right, _) = self.robot.gel_poses()
-        axis = p_right - p_left
-        norm = np.linalg.norm(axis)
-        self._closing_axis = axis / norm if norm > 1e-9 else np.array([0.0, 1.0, 0.0])
-        self._finger_positions = np.stack([p_left, p_right])
+    def _read_robot(self) -> None:
+        """The robot's measurements of this control step (read by touch, instability, observation and info)."""
+        self._reading = reading = self.robot.read()
+        self._width_m = reading.width_m
+        (lx, ly, lz), (rx, ry, rz) = p_left, p_right = reading.gel_positions_m
+        ax, ay, az = rx - lx, ry - ly, rz - lz
+        norm = math.sqrt(ax * ax + ay * ay + az * az)
+        self._closing_axis = np.array([ax / norm, ay / norm, az / norm]) if norm > 1e-9 else np.array([0.0, 1.0, 0.0])
+        self._finger_positions = np.array([p_left, p_right])
+        self._finger_positions_flat = (lx, ly, lz, rx, ry, rz)
 
     def _check_unstable(self) -> bool:
         """NaN or runaway velocities end the episode with info['unstable'] instead of returning garbage."""
-        body = self.robot.body_id
-        hand = self._link_state(body, self.robot.hand_link, computeLinkVelocity=1)
-        fingers = self._joint_states(body, self.robot.finger_joints)
-        values = np.array([*hand[0], *hand[6], *(s[0] for s in fingers), *(s[1] for s in fingers)])
-        speeds = np.abs(values[3:6]).max(), np.abs(values[8:]).max()
-        if not np.all(np.isfinite(values)) or max(speeds) > MAX_ROBOT_SPEED_M_S:
+        r = self._reading
+        speeds = [abs(v) for v in (*r.hand_velocity_m_s, *r.finger_velocities_m_s)]
+        values = [*r.finger_positions_m, *speeds, *self._finger_positions_flat]
+        # max() and comparisons let NaN through; math.isfinite does not
+        if not all(map(math.isfinite, values)) or max(speeds) > MAX_ROBOT_SPEED_M_S:
             self._unstable, self._unstable_cause = True, "robot state not finite or moving implausibly fast"
-        elif not np.all(np.isfinite(self._grip.normal_forces_n)):
+        elif not all(map(math.isfinite, self._grip.normal_forces_n.tolist())):
             self._unstable, self._unstable_cause = True, "contact force not finite"
         return self._unstable
 
@@ -244,8 +269,8 @@ class TactileManipulationEnv(gym.Env):
             obs[f"tactile_{side}"] = sensor.render().rgb
         obs["gripper_width"] = np.array([self._width_m], dtype=np.float32)
         obs["gripper_width_target"] = np.array([robot.width_target_m], dtype=np.float32)
-        obs["ee_position"] = robot.ee_position_m().astype(np.float32)
-        obs["ee_force"] = np.clip(self._ee_force, -1000.0, 1000.0).astype(np.float32)
+        obs["ee_position"] = np.array(self._reading.ee_position_m, dtype=np.float32)
+        obs["ee_force"] = np.minimum(np.maximum(self._ee_force, -1000.0), 1000.0).astype(np.float32)
         self._last_obs = obs
         return obs
 

@@ -172,7 +172,6 @@ class GrapeBunch:
         # Validates every FEM parameter now (SoftFruit names the bad key), not at the first reset.
         self._make_berry(BerrySlot(self.position_m, (0.01, 0.01, 0.01), -front, 0.005, True))
         self.body_id = -1
-        self.tactile_only_links: list[int] = []
         self.berries: list[BunchBerry] = []
         self.slots: list[BerrySlot] = []
         self.back_ids: list[int] = []

@@ -48,8 +48,6 @@ class SceneObject(Protocol):
     """One manipulated object; see the module docstring for the call order."""
 
     body_id: int
-    # Links of body_id that the DIGIT sees but that take no contact with the robot (surface texture); optional.
-    tactile_only_links: list[int]
 
     def spawn(self, client: BulletClient, rng: np.random.Generator) -> None:
         """Create the object (and its socket, branch, ...) in the client's world."""

@@ -22,6 +22,8 @@ import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
 from vt_gym.assets import asset_path
+from vt_gym.sim.gravity import LinkForces, weighted_links
+from vt_gym.sim.kinematics import ArmKinematics
 from vt_gym.sim.world import bound
 
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
@@ -94,10 +96,31 @@ def _assembled_urdf() -> Path:
     return path
 
 
-class PandaDigit:
-    """The robot in one client. Construct after the world is built; call ``reset`` at each episode start."""
+@dataclass(frozen=True)
+class RobotReading:
+    """What the env reads of the robot once per control step (world frame, SI units)."""
 
-    def __init__(self, client: BulletClient, params: RobotParams, time_step_s: float) -> None:
+    hand_velocity_m_s: tuple[float, float, float]
+    finger_positions_m: tuple[float, float]
+    finger_velocities_m_s: tuple[float, float]
+    gel_positions_m: tuple[tuple[float, float, float], tuple[float, float, float]]  # gel frame origins, left, right
+    ee_position_m: tuple[float, float, float]  # the gel centre midpoint (panda_grasptarget)
+
+    @property
+    def width_m(self) -> float:
+        """Measured gel-to-gel distance (the finger joint positions add up to it by construction of the URDF)."""
+        return self.finger_positions_m[0] + self.finger_positions_m[1]
+
+
+class PandaDigit:
+    """The robot in one client. Construct after the world is built; call ``reset`` at each episode start.
+
+    ``kinematics``: the arm's kinematic twin of an earlier robot of the same env (the world is rebuilt every
+    episode, the twin need not be); None builds one.
+    """
+
+    def __init__(self, client: BulletClient, params: RobotParams, time_step_s: float,
+                 kinematics: ArmKinematics | None = None) -> None:
         self.client = client
         self.params = params
         self.time_step_s = time_step_s
@@ -117,16 +140,21 @@ class PandaDigit:
         self.pad_links = [links[f"digit_{s}_gel_pad"] for s in SIDES]
         self.housing_links = [links[f"digit_{s}_housing"] for s in SIDES]
         gravity = client.getPhysicsEngineParameters()["gravityAccelerationZ"]
-        masses = [(j, client.getDynamicsInfo(self.body_id, j)[0]) for j in range(client.getNumJoints(self.body_id))]
-        self._weighted_links = [j for j, m in masses if m > 0.0]
-        self._apply_force = bound(client, "applyExternalForce")
+        # Hold up every moving link's weight, as the Franka's controller compensates gravity. Without it Bullet
+        # solves the contacts with the velocity one step of gravity gives the hand before the arm's motors correct
+        # it: the pads then rub downwards on what they hold, pushing a fruit onto its stem at full kinetic friction
+        # (measured: -1.5 N of stem tension on a grape squeezed with 1.5 N, 0 with this term). An env whose world
+        # has no gravity (vt_gym.sim.gravity) sets it to None.
+        self.gravity_compensation: LinkForces | None = LinkForces(
+            client, [entry for entry in weighted_links(client, self.body_id) if entry[1] >= 0], -gravity
+        )
         self._link_states = bound(client, "getLinkStates")
+        self._read_links = [self.hand_link, *self.gel_links, self.ee_link]
         self._link_state = bound(client, "getLinkState")
         self._inverse_kinematics = bound(client, "calculateInverseKinematics")
         self._joint_states = bound(client, "getJointStates")
         self._motor_array = bound(client, "setJointMotorControlArray")
         self._contact_points = bound(client, "getContactPoints")
-        self._link_weights_n = [-gravity * m for j, m in masses if m > 0.0]
         # 0.7 x critical damping of the finger's moving mass on the drive stiffness: settles without ringing.
         moving_mass = sum(client.getDynamicsInfo(self.body_id, j)[0] for j in self.finger_joints) / 2
         self._drive_damping = 1.4 * float(np.sqrt(params.finger_drive_stiffness_n_m * moving_mass))
@@ -134,6 +162,13 @@ class PandaDigit:
             link: i for i, pair in enumerate(zip(self.pad_links, self.housing_links)) for link in pair
         }
         self._configure_collisions_and_contacts()
+        self.kinematics = kinematics or ArmKinematics(
+            _assembled_urdf(), params.base_position_m, self.arm_joints, len(self.arm_joints) + len(self.finger_joints),
+            self.ee_link,
+        )
+        self._q_command = np.array(REST_POSE)
+        # (m, rad) pose error of the last reset within the joint limits: large when the pose is out of reach
+        self.reset_residual: list[float] = [0.0, 0.0]
         self.width_target_m = MAX_WIDTH_M
         self.ee_target_m = np.zeros(3)
         self.orientation: tuple[float, ...] = DOWNWARD_ORIENTATION
@@ -172,13 +207,21 @@ class PandaDigit:
         single-object task). A grasp sampler's pose (e.g. a side grasp in a grape bunch) passes its own.
         """
         c = self.client
+        self.kinematics.forget()
         self.orientation = DOWNWARD_ORIENTATION if orientation is None else tuple(float(v) for v in orientation)
         for j, q in zip(self.arm_joints, REST_POSE):
             c.resetJointState(self.body_id, j, q)
-        for _ in range(20):  # iterate IK on the teleported pose for an exact start
+        for _ in range(20):  # PyBullet's IK, with its pull towards REST_POSE, picks the arm's posture ...
             q = self._ik(ee_position_m)
             for j, qj in zip(self.arm_joints, q):
                 c.resetJointState(self.body_id, j, qj)
+        # ... and the Newton solve of vt_gym.sim.kinematics makes it exact inside the joint limits (from the rest
+        # pose when PyBullet's solution lies outside them)
+        self._q_command, *self.reset_residual = self.kinematics.reach(
+            [np.array(q), np.array(REST_POSE)], np.asarray(ee_position_m, float), self.orientation
+        )
+        for j, qj in zip(self.arm_joints, self._q_command):
+            c.resetJointState(self.body_id, j, qj)
         for j in self.finger_joints:
             c.resetJointState(self.body_id, j, width_m / 2.0)
         self.ee_target_m = np.asarray(ee_position_m, dtype=float).copy()
@@ -202,19 +245,21 @@ class PandaDigit:
         return list(q[:7])
 
     def command_arm(self) -> None:
-        """Joint position targets from IK of the Cartesian target; called once per control step.
+        """Joint position targets for the Cartesian target; called once per control step.
 
-        While the target stays where it was (holding, closing, tightening) the joint targets stand as they are.
+        The commanded joint positions follow the target by differential IK (vt_gym.sim.kinematics), as the
+        Franka's Cartesian motion generator integrates its command. While the target stays where it was (holding,
+        closing, tightening) the joint targets stand as they are.
         """
         if self._commanded_target is not None and np.array_equal(self._commanded_target, self.ee_target_m):
             return
         self._commanded_target = np.array(self.ee_target_m, dtype=float)
-        q = self._ik(self.ee_target_m)
+        self._q_command = self.kinematics.track(self._q_command, self._commanded_target, self.orientation)
         self._motor_array(
             self.body_id,
             self.arm_joints,
             pybullet.POSITION_CONTROL,
-            targetPositions=q,
+            targetPositions=self._q_command.tolist(),
             forces=[87.0] * 4 + [12.0] * 3,
             positionGains=[0.3] * 7,
             velocityGains=[1.0] * 7,
@@ -241,18 +286,8 @@ class PandaDigit:
         self._motor_array(
             self.body_id, self.finger_joints, pybullet.TORQUE_CONTROL, forces=[force + centring, force - centring]
         )
-        self._compensate_gravity()
-
-    def _compensate_gravity(self) -> None:
-        """Hold up every link's weight, as the Franka's controller compensates gravity.
-
-        Without it Bullet solves the contacts with the velocity one step of gravity gives the hand before the arm's
-        motors correct it: the pads then rub downwards on what they hold, pushing a fruit onto its stem at full
-        kinetic friction (measured: -1.5 N of stem tension on a grape squeezed with 1.5 N, 0 with this term).
-        """
-        states = self._link_states(self.body_id, self._weighted_links)
-        for link, weight, state in zip(self._weighted_links, self._link_weights_n, states):
-            self._apply_force(self.body_id, link, [0.0, 0.0, weight], state[0], pybullet.WORLD_FRAME)
+        if self.gravity_compensation is not None:
+            self.gravity_compensation.apply()
 
     # ---------------------------------------------------------------- measurements
     def gripper_width_m(self) -> float:
@@ -270,16 +305,30 @@ class PandaDigit:
             out.append((np.array(s[4]), np.array(s[5])))
         return out
 
+    def read(self) -> RobotReading:
+        """The control step's measurements in two PyBullet calls (one forward-kinematics pass)."""
+        links = self._link_states(self.body_id, self._read_links, computeLinkVelocity=1, computeForwardKinematics=1)
+        (q_left, v_left, *_), (q_right, v_right, *_) = self._joint_states(self.body_id, self.finger_joints)
+        return RobotReading(
+            hand_velocity_m_s=links[0][6],
+            finger_positions_m=(q_left, q_right),
+            finger_velocities_m_s=(v_left, v_right),
+            gel_positions_m=(links[1][4], links[2][4]),
+            ee_position_m=links[3][4],
+        )
+
     def finger_contact(self, other_body: int) -> tuple[np.ndarray, np.ndarray]:
         """Per-finger normal force (N) on ``other_body`` and the total contact force vector (N) the fingers feel."""
-        normal = np.zeros(2)
-        total = np.zeros(3)
+        normal = [0.0, 0.0]
+        tx = ty = tz = 0.0
+        finger_of_link = self._finger_of_link
         for cp in self._contact_points(bodyA=self.body_id, bodyB=other_body):
-            side = self._finger_of_link.get(cp[3])
+            side = finger_of_link.get(cp[3])
             if side is None:
                 continue
-            fn = cp[9]
+            fn, n, f1, d1, f2, d2 = cp[9], cp[7], cp[10], cp[11], cp[12], cp[13]
             normal[side] += fn
-            for k in range(3):
-                total[k] += fn * cp[7][k] + cp[10] * cp[11][k] + cp[12] * cp[13][k]
-        return normal, total
+            tx += fn * n[0] + f1 * d1[0] + f2 * d2[0]
+            ty += fn * n[1] + f1 * d1[1] + f2 * d2[1]
+            tz += fn * n[2] + f1 * d1[2] + f2 * d2[2]
+        return np.array(normal), np.array([tx, ty, tz])
