@@ -178,7 +178,7 @@ def test_config_defaults_and_errors(client):
     gel = Gel(client)
     with pytest.raises(TypeError, match="allowed keys: sensing_width_m"):
         DigitSensor(client, gel.body, noise_sd=3.0)
-    with pytest.raises(ValueError, match=r"noise_std must be a number in \[0, 64\]"):
+    with pytest.raises(ValueError, match=r"noise_std must be a number in \[0, 30\]"):
         DigitSensor(client, gel.body, noise_std=-1.0)
     with pytest.raises(ValueError, match="gel_thickness_m"):
         DigitSensor(client, gel.body, gel_thickness_m=0.5)

@@ -17,6 +17,9 @@ import numpy as np
 
 from vt_gym.params import check_range
 
+# Largest per-pixel noise std (grey levels): a noise bank holds +-127 levels around its bias in uint8
+# (optics.NoiseBank), which is 4.2 sigma at 30, over four times the DIGIT's std 7.
+NOISE_STD_MAX = 30.0
 # (low, high) inclusive bounds of every scalar field; tuples are checked element-wise.
 _RANGES: dict[str, tuple[float, float]] = {
     "sensing_width_m": (1e-3, 0.2),
@@ -42,7 +45,7 @@ _RANGES: dict[str, tuple[float, float]] = {
     "background_tint_rgb": (0.0, 255.0),
     "background_light_levels": (0.0, 255.0),
     "vignetting": (0.0, 0.95),
-    "noise_std": (0.0, 64.0),
+    "noise_std": (0.0, NOISE_STD_MAX),
     "noise_banks": (1, 16),
     "noise_pad_px": (1, 256),
     "noise_refill_interval": (0, 100000),
@@ -115,10 +118,11 @@ class DigitConfig:
     noise_std: float = 7.0
     # Noise bank: noise_banks frames of (H + pad) x (W + pad) x 3 Gaussian noise drawn from the sensor's generator;
     # each frame uses a random bank and random offsets; one bank is redrawn every noise_refill_interval frames
-    # (0 = never).
+    # (0 = never). 600 = every 10 s at 60 fps: a redraw costs about 3 ms, and between redraws the random bank and
+    # offsets already make two frames' noise coincide with probability 1 / (banks (pad + 1)^2) = 1 / 7203.
     noise_banks: int = 3
     noise_pad_px: int = 48
-    noise_refill_interval: int = 120
+    noise_refill_interval: int = 600
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -141,9 +141,9 @@ class GelGeometry:
         self.pitch_y_m = grid.step_v * grid.px_y_m
         self._bin_m = min(self.pitch_x_m, self.pitch_y_m)
         hx, hy = cfg.sensing_width_m / 2, cfg.sensing_height_m / 2
-        self._local_corners = np.array(
-            [[sx * hx, sy * hy, z] for sx in (-1, 1) for sy in (-1, 1) for z in (self.z_from, cfg.probe_margin_m)]
-        )
+        # The probed box in the gel frame (sensing area, from inside the gel to the probe margin): centre, half sizes.
+        self._probe_centre = (0.0, 0.0, 0.5 * (self.z_from + cfg.probe_margin_m))
+        self._probe_half = (hx, hy, 0.5 * (cfg.probe_margin_m - self.z_from))
         self._info: dict[int, _BodyInfo] = {}
         self._part_cache: dict[tuple[int, int], tuple] = {}
         self._fields: dict[tuple[int, int], HeightField] = {}  # many-primitive and hull links, see height_field.py
@@ -175,10 +175,18 @@ class GelGeometry:
         """Indentation patch of everything touching the gel now, or None when nothing indents it."""
         self.rays_last_frame = 0
         origin, rot = self.pose()
-        if not (np.all(np.isfinite(origin)) and np.all(np.isfinite(rot))):
+        o, r = origin.tolist(), rot.tolist()
+        if not all(map(math.isfinite, [*o, *r[0], *r[1], *r[2]])):
             return None  # an exploded simulation: no contact rather than garbage (the env flags instability)
-        world_corners = origin + self._local_corners @ rot.T
-        hits = self._pb.getOverlappingObjects(world_corners.min(0).tolist(), world_corners.max(0).tolist())
+        # World AABB of the probed box (plain floats: this runs every frame): centre +- |R| half sizes.
+        (cx, cy, cz), half = self._probe_centre, self._probe_half
+        lo, hi = [], []
+        for k in range(3):
+            c = o[k] + r[k][0] * cx + r[k][1] * cy + r[k][2] * cz
+            h = abs(r[k][0]) * half[0] + abs(r[k][1]) * half[1] + abs(r[k][2]) * half[2]
+            lo.append(c - h)
+            hi.append(c + h)
+        hits = self._pb.getOverlappingObjects(lo, hi)
         if not hits:
             return None
         ray_links: dict[int, list[int]] = {}
@@ -267,12 +275,11 @@ class GelGeometry:
                 scale: float) -> tuple[Part | None] | None:
         """The last result of ``key`` while it has not moved relative to the gel (a held object, most frames)."""
         cached = self._part_cache.get(key)
-        if (
-            cached is not None
-            and cached[3] == scale
-            and np.abs(cached[0] - rel_pos).max() <= REUSE_TOLERANCE_M
-            and np.abs(cached[1] - rel_rot).max() <= REUSE_TOLERANCE_RAD
-        ):
+        if cached is None or cached[3] != scale:
+            return None
+        # Plain-float maxima: two NumPy calls instead of six on a path every frame of a held object takes.
+        if (max(map(abs, (cached[0] - rel_pos).tolist())) <= REUSE_TOLERANCE_M
+                and max(map(abs, (cached[1] - rel_rot).ravel().tolist())) <= REUSE_TOLERANCE_RAD):
             return (cached[2],)
         return None
 

@@ -120,25 +120,31 @@ class HeightField:
         # Lateral bounds (m) of the stored window, to find where it lands after a move.
         self._lo = np.array([grid.x0_m + self.f0 * grid.pitch_x_m, grid.y0_m + self.g0 * grid.pitch_y_m])
         self._hi = self._lo + np.array([(w - 1) * grid.pitch_x_m, (h - 1) * grid.pitch_y_m])
-        self._box = np.array([[x, y] for x in (self._lo[0], self._hi[0]) for y in (self._lo[1], self._hi[1])])
+        self._box_list = [(x, y) for x in (self._lo[0], self._hi[0]) for y in (self._lo[1], self._hi[1])]
+        self._lo_list, self._hi_list = self._lo.tolist(), self._hi.tolist()
         hx, hy = half_extent_m
-        self._sensing_corners = np.array([[sx * hx, sy * hy] for sx in (-1, 1) for sy in (-1, 1)])
+        self._corner_list = [(sx * hx, sy * hy) for sx in (-1, 1) for sy in (-1, 1)]
 
     def _motion(self, rel_pos: np.ndarray, rel_rot: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-        """(D, e) with q_old = D q_new + e, or None when the move is too large for the stored field."""
+        """(D, e) with q_old = D q_new + e, or None when the move is too large for the stored field.
+
+        The corner tests run on plain floats: this runs every frame, and NumPy's per-call cost on 3-vectors is
+        what a frame's bookkeeping would otherwise be made of.
+        """
         d = self.rel_rot @ rel_rot.T
         e = self.rel_pos - d @ rel_pos
-        if abs(d[2, 0]) > FIELD_MAX_TILT_RAD or abs(d[2, 1]) > FIELD_MAX_TILT_RAD:
+        (d00, d01, _), (d10, d11, _), (d20, d21, _) = d.tolist()
+        e0, e1, e2 = e.tolist()
+        if abs(d20) > FIELD_MAX_TILT_RAD or abs(d21) > FIELD_MAX_TILT_RAD:
             return None
         hx, hy = self.half_extent_m
-        corners = self._sensing_corners
-        old = corners @ d[:2, :2].T + e[:2]
         border = self.border_m - max(self.grid.pitch_x_m, self.grid.pitch_y_m)
-        if np.any(np.abs(old[:, 0]) > hx + border) or np.any(np.abs(old[:, 1]) > hy + border):
-            return None
-        approach = corners @ d[2, :2] + e[2]  # how far the stored heights moved down at the sensing corners
-        if np.any(approach > 0.8 * FIELD_MARGIN_M) or np.any(approach < -0.8 * FIELD_MARGIN_M):
-            return None
+        reach = 0.8 * FIELD_MARGIN_M
+        for cx, cy in self._corner_list:
+            # Where the sensing corner was in the stored field, and how far the stored heights moved down there.
+            if (abs(cx * d00 + cy * d01 + e0) > hx + border or abs(cx * d10 + cy * d11 + e1) > hy + border
+                    or abs(cx * d20 + cy * d21 + e2) > reach):
+                return None
         return d, e
 
     def depth(self, rel_pos: np.ndarray, rel_rot: np.ndarray) -> tuple[bool, tuple[int, int, np.ndarray] | None]:
@@ -154,11 +160,16 @@ class HeightField:
         if self.heights.size == 0:  # nothing of the link was within the margin: still out of contact
             return True, None
         g = self.grid
-        # Where the stored window lands now (forward map of its corners), in whole sample cells on the grid.
-        now = (self._box - e[:2]) @ d[:2, :2]  # inverse of the in-plane part: D^-1 = D^T
+        # Plain floats for the bookkeeping (NumPy's per-call cost on 2-vectors would dominate it).
+        (d00, d01, d02), (d10, d11, d12), (d20, d21, d22) = d.tolist()
+        e0, e1, e2 = e.tolist()
+        # Where the stored window lands now (forward map of its corners; the in-plane inverse is D^T), in whole
+        # sample cells on the grid.
+        now_x = [(bx - e0) * d00 + (by - e1) * d10 for bx, by in self._box_list]
+        now_y = [(bx - e0) * d01 + (by - e1) * d11 for bx, by in self._box_list]
         s = g.sub
-        f_lo, f_hi = g.cols_covering(float(now[:, 0].min()), float(now[:, 0].max()))
-        g_lo, g_hi = g.rows_covering(float(now[:, 1].min()), float(now[:, 1].max()))
+        f_lo, f_hi = g.cols_covering(min(now_x), max(now_x))
+        g_lo, g_hi = g.rows_covering(min(now_y), max(now_y))
         j0, j1 = max(0, f_lo // s), min(g.n_cols, -(-f_hi // s))
         i0, i1 = max(0, g_lo // s), min(g.n_rows, -(-g_hi // s))
         if j1 <= j0 or i1 <= i0:
@@ -168,10 +179,11 @@ class HeightField:
         # interpolating heights across a ridge wall would shift the wall's zero crossing towards the lower side.
         # The plane (approach and tilt) is evaluated at each stored point's new position; only the rows and
         # columns that can reach below it are computed.
-        a_x = d[2, 0] * d[0, 0] + d[2, 1] * d[0, 1]  # plane slope along old x: [D_zx, D_zy] D_xy^T
-        a_y = d[2, 0] * d[1, 0] + d[2, 1] * d[1, 1]
-        plane_top = abs(a_x) * max(abs(self._lo[0] - e[0]), abs(self._hi[0] - e[0])) + abs(a_y) * max(
-            abs(self._lo[1] - e[1]), abs(self._hi[1] - e[1])) + e[2]
+        a_x = d20 * d00 + d21 * d01  # plane slope along old x: [D_zx, D_zy] D_xy^T
+        a_y = d20 * d10 + d21 * d11
+        (lo_x, lo_y), (hi_x, hi_y) = self._lo_list, self._hi_list
+        plane_top = abs(a_x) * max(abs(lo_x - e0), abs(hi_x - e0)) + abs(a_y) * max(
+            abs(lo_y - e1), abs(hi_y - e1)) + e2
         if self.interpolate_heights:
             return True, self._sampled_heights(d, e, i0, i1, j0, j1)
         rows = np.flatnonzero(self._row_min < plane_top)
@@ -180,12 +192,12 @@ class HeightField:
             return True, None
         ra, rb = max(0, rows[0] - s), min(self.heights.shape[0], rows[-1] + 1 + s)
         ca, cb = max(0, cols[0] - s), min(self.heights.shape[1], cols[-1] + 1 + s)
-        x_old = (g.x0_m + (self.f0 + np.arange(ca, cb)) * px - e[0]) * a_x
-        y_old = (g.y0_m + (self.g0 + np.arange(ra, rb)) * py - e[1]) * a_y
-        stored = np.subtract(x_old.astype(np.float32)[None, :] + np.float32(e[2]), self.heights[ra:rb, ca:cb])
+        x_old = (g.x0_m + (self.f0 + np.arange(ca, cb)) * px - e0) * a_x
+        y_old = (g.y0_m + (self.g0 + np.arange(ra, rb)) * py - e1) * a_y
+        stored = np.subtract(x_old.astype(np.float32)[None, :] + np.float32(e2), self.heights[ra:rb, ca:cb])
         stored += y_old.astype(np.float32)[:, None]
-        if abs(d[2, 2] - 1.0) > 1e-7:
-            stored *= np.float32(1.0 / d[2, 2])
+        if abs(d22 - 1.0) > 1e-7:
+            stored *= np.float32(1.0 / d22)
         np.clip(stored, 0.0, self.thickness_m, out=stored)
         # Each sample is the mean over its cell of fine points: box-filter the stored indentation once (s x s
         # points, the cell), then read it at the samples' old positions (bilinear) instead of moving every point.
@@ -194,15 +206,14 @@ class HeightField:
         stored = cv2.copyMakeBorder(stored, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=0.0)
         ra, ca = ra - pad, ca - pad
         cv2.blur(stored, (s, s), dst=stored, borderType=cv2.BORDER_CONSTANT)
-        # Destination sample (jj, ii) -> its metres -> old metres -> index (u, v) in the computed block.
+        # Destination sample (jj, ii) -> its metres -> old metres -> index (u, v) in the computed block:
+        # x = sx jj + x_c, y = sy ii + y_c; old = D_xy (x, y) + e; (u, v) = (old - grid origin) / pitch - block start.
         centre = (s - 1) / 2.0
-        x_of_c = np.array([s * px, 0.0, g.x0_m + (j0 * s + centre) * px])  # x = x_of_c . (jj, ii, 1)
-        y_of_r = np.array([0.0, s * py, g.y0_m + (i0 * s + centre) * py])
-        old_x = d[0, 0] * x_of_c + d[0, 1] * y_of_r + np.array([0.0, 0.0, e[0]])
-        old_y = d[1, 0] * x_of_c + d[1, 1] * y_of_r + np.array([0.0, 0.0, e[1]])
-        u = (old_x - np.array([0.0, 0.0, g.x0_m])) / px - np.array([0.0, 0.0, self.f0 + ca])
-        v = (old_y - np.array([0.0, 0.0, g.y0_m])) / py - np.array([0.0, 0.0, self.g0 + ra])
-        samples = cv2.warpAffine(stored, np.stack([u, v]), (j1 - j0, i1 - i0),
+        sx, sy = s * px, s * py
+        x_c, y_c = g.x0_m + (j0 * s + centre) * px, g.y0_m + (i0 * s + centre) * py
+        u = [d00 * sx / px, d01 * sy / px, (d00 * x_c + d01 * y_c + e0 - g.x0_m) / px - (self.f0 + ca)]
+        v = [d10 * sx / py, d11 * sy / py, (d10 * x_c + d11 * y_c + e1 - g.y0_m) / py - (self.g0 + ra)]
+        samples = cv2.warpAffine(stored, np.array([u, v]), (j1 - j0, i1 - i0),
                                  flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT,
                                  borderValue=0.0)
         rows, cols = np.flatnonzero(samples.any(axis=1)), np.flatnonzero(samples.any(axis=0))

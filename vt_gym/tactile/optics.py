@@ -23,6 +23,8 @@ import numpy as np
 
 from vt_gym.tactile.config import DigitConfig, ImageGrid
 
+NOISE_BIAS = 128  # a noise bank stores noise + 128 in uint8, +-127 levels: over 4 sigma up to config.NOISE_STD_MAX
+
 
 class DigitOptics:
     """Per-pixel background and per-sample light geometry for one image size.
@@ -138,7 +140,10 @@ class NoiseBank:
 
     ``banks`` frames of (H + pad) x (W + pad) x 3 i.i.d. N(0, std^2) noise (rounded to integer levels, so the std
     is sqrt(std^2 + 1/12)) are drawn from the generator once; each frame takes one bank at a random (dy, dx)
-    offset, both drawn from the same generator. A pixel's noise in two frames comes from different bank entries
+    offset, both drawn from the same generator. A bank stores noise + 128 as uint8 (std at most NOISE_STD_MAX, so
+    the +-127 levels it holds cut off nothing but 4-sigma tails), and a frame is one saturating pass
+    image + bank - 128: a third of the memory traffic of a positive and a negative pass. A pixel's noise in two
+    frames comes from different bank entries
     unless bank and offset coincide (probability 1 / (banks * (pad + 1)^2)), so per pixel it is a fresh draw each
     frame with the configured std (what the paper's per-pixel thresholds see). Two frames from the same bank are
     shifted copies of each other, i.e. correlated at one spatial displacement; one bank is redrawn every
@@ -154,9 +159,8 @@ class NoiseBank:
         self.pad = int(config.noise_pad_px)
         self.refill_interval = int(config.noise_refill_interval)
         shape = (self.n_banks, self.height + self.pad, self.width + self.pad, 3)
-        self._pos = np.zeros(shape, np.uint8)  # positive part of the noise
-        self._neg = np.zeros(shape, np.uint8)  # negative part (|noise| where noise < 0)
-        self._high = np.array([self.n_banks, self.pad + 1, self.pad + 1])
+        self._biased = np.full(shape, NOISE_BIAS, np.uint8)  # noise + NOISE_BIAS
+        self._choices = self.n_banks * (self.pad + 1) ** 2  # (bank, dy, dx) combinations, drawn as one integer
         self.reseed(rng)
 
     def reseed(self, rng: np.random.Generator) -> None:
@@ -169,14 +173,12 @@ class NoiseBank:
                 self._fill(b)
 
     def _fill(self, b: int) -> None:
-        shape = self._pos.shape[1:]
-        n = self.rng.standard_normal(shape, dtype=np.float32)
+        n = self.rng.standard_normal(self._biased.shape[1:], dtype=np.float32)
         n *= self.std
+        n += NOISE_BIAS
         np.rint(n, out=n)
-        np.clip(n, -255, 255, out=n)
-        np.maximum(n, 0, out=self._pos[b], casting="unsafe")
-        np.negative(n, out=n)
-        np.maximum(n, 0, out=self._neg[b], casting="unsafe")
+        np.clip(n, NOISE_BIAS - 127, NOISE_BIAS + 127, out=n)
+        self._biased[b] = n
 
     def apply(self, image: np.ndarray) -> np.ndarray:
         """A new uint8 image: ``image`` plus this frame's noise, saturated to 0..255."""
@@ -186,8 +188,9 @@ class NoiseBank:
         if self.refill_interval and self._frames % self.refill_interval == 0:
             self._fill(self._next_refill)
             self._next_refill = (self._next_refill + 1) % self.n_banks
-        b, dy, dx = (int(v) for v in self.rng.integers(0, self._high))
-        ys, xs = slice(dy, dy + self.height), slice(dx, dx + self.width)
-        out = cv2.add(image, self._pos[b, ys, xs])
-        cv2.subtract(out, self._neg[b, ys, xs], dst=out)
-        return out
+        # One uniform draw picks bank and offsets (Generator.random costs a fraction of Generator.integers)
+        b, rest = divmod(min(int(self.rng.random() * self._choices), self._choices - 1), (self.pad + 1) ** 2)
+        dy, dx = divmod(rest, self.pad + 1)
+        bank = self._biased[b, dy:dy + self.height, dx:dx + self.width]
+        # Exact: integer levels summed in float and saturated to 0..255
+        return cv2.addWeighted(image, 1.0, bank, 1.0, -float(NOISE_BIAS))

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from typing import Any
 
+import cv2
 import numpy as np
 from pybullet_utils.bullet_client import BulletClient
 
@@ -16,6 +18,50 @@ _MIN_SIZE_PX, _MAX_SIZE_PX = 8, 2048
 # Optics are pure and read-only given (size, config): shared by sensors (the env builds two per reset).
 _OPTICS_CACHE: dict[tuple[int, int, DigitConfig], DigitOptics] = {}
 _OPTICS_CACHE_SIZE = 8
+# OpenCV's thread pool hands each 0.2-MB frame operation to a second thread, and the hand-off costs more than it
+# saves (bench, smooth connector with both DIGITs: real-time factor 12-14 with OpenCV's 2 threads, 14.6-15.1 with
+# one); envs in parallel processes would also oversubscribe the cores. The first sensor therefore makes OpenCV
+# single-threaded for the process, unless VT_GYM_OPENCV_THREADS names another count (0 = OpenCV's default).
+OPENCV_THREADS_ENV = "VT_GYM_OPENCV_THREADS"
+_opencv_threads_set = False
+
+
+def _set_opencv_threads() -> None:
+    global _opencv_threads_set
+    if _opencv_threads_set:
+        return
+    _opencv_threads_set = True
+    text = os.environ.get(OPENCV_THREADS_ENV, "1")
+    try:
+        threads = int(text)
+    except ValueError:
+        raise ValueError(f"{OPENCV_THREADS_ENV} must be an integer number of threads (0 = OpenCV's default), "
+                         f"got {text!r}") from None
+    if threads > 0:
+        cv2.setNumThreads(threads)
+
+
+class DepthImage:
+    """A frame's full-size depth image from its contact block, built on first use and then shared (read-only).
+
+    An env's observations use only the RGB image: building the HxW float image every frame (a 0.3 MB fill and
+    copy at 320x240) would be spent on nothing there.
+    """
+
+    __slots__ = ("_shape", "_block", "_r0", "_c0", "_image")
+
+    def __init__(self, shape: tuple[int, int], block: np.ndarray, r0: int, c0: int) -> None:
+        self._shape, self._block, self._r0, self._c0 = shape, block, r0, c0
+        self._image: np.ndarray | None = None
+
+    def image(self) -> np.ndarray:
+        if self._image is None:
+            image = np.zeros(self._shape, np.float32)
+            h, w = self._block.shape
+            image[self._r0:self._r0 + h, self._c0:self._c0 + w] = self._block
+            image.setflags(write=False)
+            self._image = image
+        return self._image
 
 
 @dataclass(frozen=True)
@@ -26,9 +72,14 @@ class TactileFrame:
     """
 
     rgb: np.ndarray
-    depth: np.ndarray
+    depth_image: DepthImage | np.ndarray
     contact: bool
     bodies: tuple[int, ...] = ()
+
+    @property
+    def depth(self) -> np.ndarray:
+        d = self.depth_image
+        return d.image() if isinstance(d, DepthImage) else d
 
 
 class DigitSensor:
@@ -57,6 +108,7 @@ class DigitSensor:
                 raise ValueError(f"{name} must be an integer number of pixels in [{_MIN_SIZE_PX}, {_MAX_SIZE_PX}], "
                                  f"got {value!r}")
         self.config = DigitConfig.create(**config)
+        _set_opencv_threads()
         self.client = client
         self.body = int(body)
         self.link = int(link)
@@ -124,15 +176,14 @@ class DigitSensor:
             ):
                 base, depth = last[2], last[3]  # the same indentation: only the noise is new
             else:
-                depth = np.zeros((self.height, self.width), np.float32)
                 smooth = self.optics.smooth(patch.depth)
                 base, block, r0, c0 = self.optics.render(smooth, patch.i0, patch.j0)
-                depth[r0:r0 + block.shape[0], c0:c0 + block.shape[1]] = block
-                depth.setflags(write=False)  # shared by the frames that repeat this indentation
+                # shared by the frames that repeat this indentation
+                depth = DepthImage((self.height, self.width), block, r0, c0)
                 self._last_clean = ((patch.i0, patch.j0), patch.depth, base, depth)
         rgb = self.noise.apply(base)
         self.last_contact = patch is not None
-        self.last_frame = TactileFrame(rgb=rgb, depth=depth, contact=self.last_contact, bodies=bodies)
+        self.last_frame = TactileFrame(rgb=rgb, depth_image=depth, contact=self.last_contact, bodies=bodies)
         return self.last_frame
 
 
