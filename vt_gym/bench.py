@@ -22,6 +22,22 @@ class EnvBenchRow:
     real_time_factor: float
     reset_s: float
     simulated_s: float
+    runs: int = 1
+    real_time_factor_min: float = 0.0  # over the runs (a shared VM's run-to-run spread is several percent)
+    real_time_factor_max: float = 0.0
+
+
+def bench_env_repeated(env_id: str, *, tactile: bool, seconds: float = 20.0, repeat: int = 1) -> EnvBenchRow:
+    """``bench_env`` ``repeat`` times (fresh env each): the run with the median real-time factor, and the spread."""
+    if repeat < 1:
+        raise ValueError(f"repeat must be a positive number of runs, got {repeat}")
+    rows = sorted((bench_env(env_id, tactile=tactile, seconds=seconds) for _ in range(repeat)),
+                  key=lambda r: r.real_time_factor)
+    median = rows[len(rows) // 2]
+    median.runs = repeat
+    median.real_time_factor_min = rows[0].real_time_factor
+    median.real_time_factor_max = rows[-1].real_time_factor
+    return median
 
 
 def bench_env(env_id: str, *, tactile: bool, seconds: float = 20.0, seed: int = 0) -> EnvBenchRow:
@@ -46,7 +62,8 @@ def bench_env(env_id: str, *, tactile: bool, seconds: float = 20.0, seed: int = 
                 obs, _ = env.reset()
                 policy.reset()
         simulated = steps_needed * env.unwrapped.control_dt
-        return EnvBenchRow(env_id, tactile, steps_needed / wall, simulated / wall, reset_s, simulated)
+        rtf = simulated / wall
+        return EnvBenchRow(env_id, tactile, steps_needed / wall, rtf, reset_s, simulated, 1, rtf, rtf)
     finally:
         env.close()
 
@@ -54,12 +71,13 @@ def bench_env(env_id: str, *, tactile: bool, seconds: float = 20.0, seed: int = 
 def format_env_bench(rows: list[EnvBenchRow]) -> str:
     lines = [
         f"machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}",
-        "| env id | tactile | control steps/s | real-time factor | reset (s) |",
-        "|---|---|---|---|---|",
+        "| env id | tactile | control steps/s | real-time factor | (min-max over runs) | reset (s) |",
+        "|---|---|---|---|---|---|",
     ]
     for r in rows:
+        spread = f"{r.real_time_factor_min:.1f}-{r.real_time_factor_max:.1f} ({r.runs} runs)" if r.runs > 1 else "-"
         lines.append(
             f"| {r.env_id} | {'on' if r.tactile else 'off'} | {r.control_steps_per_s:.0f} | "
-            f"{r.real_time_factor:.1f} | {r.reset_s:.3f} |"
+            f"{r.real_time_factor:.1f} | {spread} | {r.reset_s:.3f} |"
         )
     return "\n".join(lines)

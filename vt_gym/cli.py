@@ -16,13 +16,13 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     cv2.setNumThreads(1)  # one core, as the targets are stated
     if args.what == "env":
         import vt_gym
-        from vt_gym.bench import bench_env, format_env_bench
+        from vt_gym.bench import bench_env_repeated, format_env_bench
 
         ids = args.tasks or vt_gym.ENV_IDS
         rows = []
         for env_id in ids:
             for tactile in (False, True) if args.tactile == "both" else (args.tactile == "on",):
-                rows.append(bench_env(env_id, tactile=tactile, seconds=args.seconds))
+                rows.append(bench_env_repeated(env_id, tactile=tactile, seconds=args.seconds, repeat=args.repeat))
                 print(
                     f"  {env_id} tactile={'on' if tactile else 'off'}: RTF {rows[-1].real_time_factor:.1f}",
                     file=sys.stderr,
@@ -56,6 +56,16 @@ def _tactile_size(text: str) -> tuple[int, int]:
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 64x48, got {text!r}") from None
     return w, h
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {text!r}")
+    return value
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
@@ -172,6 +182,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--seconds", type=float, default=20.0, help="simulated seconds per env (wall seconds for tactile)"
     )
     bench.add_argument("--tactile", choices=["on", "off", "both"], default="both", help="env bench: render the DIGITs?")
+    bench.add_argument("--repeat", type=_positive_int, default=1,
+                       help="env bench: runs per task; the median is reported with the spread")
     bench.set_defaults(func=_cmd_bench)
 
     ev = sub.add_parser("evaluate",
