@@ -24,6 +24,7 @@ from vt_gym.tasks import TaskSpec, load_task
 WORKSPACE_LOW = np.array([-0.3, -0.3, 0.005])
 WORKSPACE_HIGH = np.array([0.3, 0.3, 0.5])
 SETTLE_S = 0.25  # physics time before each episode for the object to settle on its support
+_WORKSPACE_LOW, _WORKSPACE_HIGH = WORKSPACE_LOW.tolist(), WORKSPACE_HIGH.tolist()
 MAX_ROBOT_SPEED_M_S = 2.0  # a finger or the hand faster than this means the simulation blew up
 
 
@@ -165,15 +166,15 @@ class TactileManipulationEnv(gym.Env):
         values = a.tolist()
         if not all(map(math.isfinite, values)):
             raise ValueError(f"action must be finite (no NaN or inf), got {values}")
-        # np.minimum/np.maximum and min/max: np.clip's Python wrapper costs a few us per call, 1-2 % of a step
-        a = np.minimum(np.maximum(a, -1.0), 1.0)
+        # Plain floats: NumPy's per-call cost on 4 numbers would be a few percent of a step.
+        dx, dy, dz, dw = (min(max(v, -1.0), 1.0) for v in values)
         robot = self.robot
-        robot.ee_target_m = np.minimum(np.maximum(robot.ee_target_m + a[:3] * self.max_ee_step_m, WORKSPACE_LOW),
-                                       WORKSPACE_HIGH)
-        width = robot.width_target_m + min(max(values[3], -1.0), 1.0) * self.max_width_step_m
-        robot.width_target_m = min(max(width, 0.0), MAX_WIDTH_M)
+        step = self.max_ee_step_m
+        robot.ee_target_m = np.array([min(max(t + d * step, lo), hi) for t, d, lo, hi in zip(
+            robot.ee_target_m.tolist(), (dx, dy, dz), _WORKSPACE_LOW, _WORKSPACE_HIGH)])
+        robot.width_target_m = min(max(robot.width_target_m + dw * self.max_width_step_m, 0.0), MAX_WIDTH_M)
         robot.command_arm()
-        before = self._object_position()
+        before = self._base_pose(self.object.body_id)[0]
         dt = self.task.physics.time_step_s
         step_simulation = self._step_simulation
         weights = self._object_weights
@@ -191,8 +192,9 @@ class TactileManipulationEnv(gym.Env):
         status = self.object.status()
         self._track_touch()
         unstable = bool(status.unstable or self._unstable)
-        progress = float(np.dot(self._object_position() - before, self.task.motion.direction))
-        self._progress_m = progress if np.isfinite(progress) and not unstable else 0.0
+        after = self._base_pose(self.object.body_id)[0]
+        progress = sum((b - a) * d for a, b, d in zip(before, after, self.task.motion.direction))
+        self._progress_m = progress if math.isfinite(progress) and not unstable else 0.0
         terminated = bool(status.success or status.damaged or status.dropped or unstable)
         # After a blow-up the last good observation is returned rather than NaN garbage.
         obs = {k: v.copy() for k, v in self._last_obs.items()} if unstable else self._observe()
@@ -222,9 +224,6 @@ class TactileManipulationEnv(gym.Env):
     def _check_open(self) -> None:
         if self._closed:
             raise RuntimeError("this env has been closed")
-
-    def _object_position(self) -> np.ndarray:
-        return np.array(self._base_pose(self.object.body_id)[0])
 
     def _measure_grip(self) -> GripState:
         """Contact forces every substep (the break tests need their peaks); finger geometry once per control step."""
