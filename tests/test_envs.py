@@ -139,6 +139,9 @@ def test_unknown_parameter_is_rejected_with_the_allowed_names():
         ({"pregrasp_width_m": 0.2}, "pregrasp_width_m"),
         ({"motion_speed_m_s": 0.0}, "motion_speed_m_s"),
         ({"tactile_width": 3}, "width"),
+        ({"solver_iterations": 0}, "solver_iterations"),
+        ({"solver_iterations": 2.5}, "solver_iterations"),
+        ({"gravity_m_s2": float("inf")}, "gravity_m_s2"),
     ],
 )
 def test_out_of_range_values_name_the_parameter(kwargs, name):
@@ -171,6 +174,20 @@ def test_every_physical_parameter_can_be_overridden():
 def test_control_step_must_be_an_integer_number_of_physics_steps():
     with pytest.raises(ValueError, match="substeps"):
         gym.make("vt_gym/LiftEgg-v0", substeps=2.5)
+
+
+def test_whole_numbers_given_as_floats_are_taken_as_integers():
+    """TOML, JSON and a CLI --set may hand over 15.0 for 15."""
+    env = gym.make("vt_gym/LiftEgg-v0", substeps=2.0, solver_iterations=15.0, tactile_enabled=False)
+    try:
+        physics = env.unwrapped.task.physics
+        assert (physics.substeps, physics.solver_iterations) == (2, 15)
+        assert isinstance(physics.substeps, int) and isinstance(physics.solver_iterations, int)
+        env.reset(seed=0)
+        env.step(env.action_space.sample())
+        assert env.unwrapped.client.getPhysicsEngineParameters()["numSolverIterations"] == 15
+    finally:
+        env.close()
 
 
 @pytest.mark.parametrize(

@@ -158,9 +158,6 @@ class TaskSpec:
             raise ValueError(f"kind must be one of {KINDS}, got {self.kind!r}")
         if self.object_type not in object_types():
             raise ValueError(f"object type must be one of {sorted(object_types())}, got {self.object_type!r}")
-        check_range("time_step_s", self.physics.time_step_s, 1e-5, 0.02)
-        if int(self.physics.substeps) != self.physics.substeps or self.physics.substeps < 1:
-            raise ValueError(f"substeps must be a positive integer, got {self.physics.substeps!r}")
         if (self.kind == "pick_from_bunch") != (self.pipeline is not None):
             raise ValueError("a [pipeline] table is required for kind 'pick_from_bunch' and allowed only there")
 

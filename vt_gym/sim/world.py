@@ -9,6 +9,7 @@ import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
 from vt_gym.bullet import bound  # noqa: F401 - re-exported: the sim modules bind their hot calls with it
+from vt_gym.params import check_range
 from vt_gym.sim.quiet import quiet_c_stdout
 
 
@@ -28,6 +29,15 @@ class PhysicsConfig:
     deformable: bool = False
     gravity_m_s2: float = -9.81
     solver_iterations: int = 30
+
+    def __post_init__(self) -> None:
+        # Whole numbers may arrive as floats (TOML, JSON, a CLI --set): 15.0 is taken as 15, 2.5 is refused.
+        check_range("time_step_s", self.time_step_s, 1e-5, 0.02)
+        for name in ("substeps", "solver_iterations"):
+            object.__setattr__(self, name, int(check_range(name, getattr(self, name), 1, 1000, integer=True)))
+        check_range("gravity_m_s2", self.gravity_m_s2, -100.0, 100.0)
+        if not isinstance(self.deformable, bool):
+            raise ValueError(f"deformable must be true or false, got {self.deformable!r}")
 
 
 def make_client(physics: PhysicsConfig) -> BulletClient:
