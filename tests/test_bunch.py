@@ -14,9 +14,10 @@ import pybullet
 import pytest
 
 import vt_gym
-from vt_gym.bunch_env import PANDA_Q_HIGH, PANDA_Q_LOW, PickFromBunchEnv
+from vt_gym.bunch_env import PickFromBunchEnv
 from vt_gym.grasping.sampler import AntipodalSphereSampler
 from vt_gym.sim.bunch import NEIGHBOUR_UPDATE_STEPS, GrapeBunch
+from vt_gym.sim.kinematics import PANDA_Q_HIGH, PANDA_Q_LOW
 from vt_gym.sim.world import PhysicsConfig, make_client
 from vt_gym.tasks import PipelineSpec, load_task
 

@@ -41,13 +41,12 @@ from vt_gym.grasping.camera import DepthCamera
 from vt_gym.grasping.pipeline import GraspPlan, hand_orientations, plan_grasp
 from vt_gym.grasping.sampler import AntipodalSphereSampler, GraspSampler
 from vt_gym.sim.bunch import GrapeBunch
-from vt_gym.sim.kinematics import PANDA_Q_HIGH, PANDA_Q_LOW
 from vt_gym.sim.objects_base import ObjectStatus
 from vt_gym.sim.robot import DOWNWARD_ORIENTATION
 from vt_gym.tasks import PipelineSpec, TaskSpec, load_task
 
 IK_TOLERANCE_M = 0.001  # a pose counts as reachable if IK puts the gel midpoint within 1 mm of it ...
-IK_TOLERANCE_RAD = math.radians(0.5)  # ... and the hand within 0.5 deg of its orientation, inside the joint limits
+IK_TOLERANCE_RAD = math.radians(0.5)  # ... and the hand within 0.5 deg of its orientation
 ARRIVAL_TOLERANCE_M = 0.0005  # the approach ends when the hand is within 0.5 mm of the pre-grasp ...
 MAX_ARRIVAL_STEPS = 120  # ... or after at most 2 s of waiting at 60 Hz
 PARK_POSITION_M = (-0.35, 0.0, 0.55)  # hand above the robot's base, out of the camera's view, while it captures
@@ -186,11 +185,11 @@ class PickFromBunchEnv(TactileManipulationEnv):
 
     def _reachable(self, position: np.ndarray, quat: tuple[float, float, float, float]) -> bool:
         robot = self.robot
+        # The reset solves inside the joint limits (vt_gym.sim.kinematics clips every step): a pose outside them
+        # shows as a position or orientation error.
         robot.reset(position, robot.width_target_m, orientation=quat)
-        q = np.array([s[0] for s in self.client.getJointStates(robot.body_id, robot.arm_joints)])
         error = float(np.linalg.norm(robot.ee_position_m() - position))
-        within_limits = bool(np.all(q >= PANDA_Q_LOW) and np.all(q <= PANDA_Q_HIGH))
-        return within_limits and error < IK_TOLERANCE_M and robot.reset_residual[1] < IK_TOLERANCE_RAD
+        return error < IK_TOLERANCE_M and robot.reset_residual[1] < IK_TOLERANCE_RAD
 
     def _approach(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Straight-line move from the retreat pose to the pre-grasp through simulated physics, gripper open."""

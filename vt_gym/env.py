@@ -242,13 +242,12 @@ class TactileManipulationEnv(gym.Env):
         norm = math.sqrt(ax * ax + ay * ay + az * az)
         self._closing_axis = np.array([ax / norm, ay / norm, az / norm]) if norm > 1e-9 else np.array([0.0, 1.0, 0.0])
         self._finger_positions = np.array([p_left, p_right])
-        self._finger_positions_flat = (lx, ly, lz, rx, ry, rz)
 
     def _check_unstable(self) -> bool:
         """NaN or runaway velocities end the episode with info['unstable'] instead of returning garbage."""
         r = self._reading
         speeds = [abs(v) for v in (*r.hand_velocity_m_s, *r.finger_velocities_m_s)]
-        values = [*r.finger_positions_m, *speeds, *self._finger_positions_flat]
+        values = [*r.finger_positions_m, *speeds, *r.gel_positions_m[0], *r.gel_positions_m[1]]
         # max() and comparisons let NaN through; math.isfinite does not
         if not all(map(math.isfinite, values)) or max(speeds) > MAX_ROBOT_SPEED_M_S:
             self._unstable, self._unstable_cause = True, "robot state not finite or moving implausibly fast"

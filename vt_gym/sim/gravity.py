@@ -22,7 +22,6 @@ class LinkForces:
 
     def __init__(self, client: BulletClient, links: Iterable[tuple[int, int, float]], acceleration_z_m_s2: float):
         """``links``: (body, link, mass kg); the force is mass * acceleration_z along world z."""
-        self._forces: list[tuple[int, list[int], list[list[float]]]] = []  # per body: links, forces
         self._bases: list[tuple[int, list[float]]] = []
         by_body: dict[int, tuple[list[int], list[list[float]]]] = {}
         for body, link, mass in links:
@@ -33,13 +32,11 @@ class LinkForces:
                 entry = by_body.setdefault(body, ([], []))
                 entry[0].append(link)
                 entry[1].append(force)
+        # per body with links: its links and their forces (one getLinkStates call per body)
         self._forces = [(body, ls, fs) for body, (ls, fs) in by_body.items()]
         self._apply_force = bound(client, "applyExternalForce")
         self._link_states = bound(client, "getLinkStates")
         self._base_pose = bound(client, "getBasePositionAndOrientation")
-
-    def __len__(self) -> int:
-        return len(self._bases) + sum(len(ls) for _, ls, _ in self._forces)
 
     def apply(self) -> None:
         """Apply the forces for the next physics step (Bullet clears external forces after each step)."""

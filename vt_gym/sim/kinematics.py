@@ -4,7 +4,7 @@ Why not PyBullet's ``calculateInverseKinematics`` every control step: it restart
 which lags the command, and needs about 20 iterations (80 us, a fifth of a rigid task's control step) to settle.
 The Franka's own Cartesian motion generator instead integrates its commanded joint positions. Here the commanded
 configuration follows the target's moves through the inverse Jacobian, and every 2 mm of travel a damped Newton step
-with exact forward kinematics from a kinematic twin takes out what the linearisation left (a few um): about 5 us a
+with exact forward kinematics from a kinematic twin takes out what the linearisation left (a few um): about 10 us a
 control step instead of 80.
 
 The twin is a copy of the robot in a private DIRECT client that is never stepped: setting its joints and reading a
@@ -26,18 +26,18 @@ from vt_gym.sim.quiet import quiet_c_stdout
 # Franka Panda joint limits (rad), from the robot's datasheet.
 PANDA_Q_LOW = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
 PANDA_Q_HIGH = np.array([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
+_Q_LOW, _Q_HIGH = PANDA_Q_LOW.tolist(), PANDA_Q_HIGH.tolist()
 TOLERANCE_M = 1e-7  # position residual at which a command counts as solved
 TOLERANCE_RAD = 1e-6  # orientation residual, likewise
 MAX_ITERATIONS = 60  # Newton steps of a full solve (a teleport at reset); a control step makes one
-_Q_LOW, _Q_HIGH = PANDA_Q_LOW.tolist(), PANDA_Q_HIGH.tolist()
 DAMPING = 1e-4  # damped least squares, (m or rad)^2 scale: negligible away from singularities, bounded near them
 # The step's inverse Jacobian is reused while the arm has moved less than this in every joint since it was computed:
-# a 1 % stale inverse leaves 1 % of a step's move (about 1 um at 5 mm/s), which the next step's exact forward
-# kinematics corrects, far below the position servo's own lag (0.1 mm at 5 mm/s).
+# a 1 % stale inverse leaves 1 % of a step's move, which the next exact step's forward kinematics corrects, far
+# below the position servo's own lag (0.1 mm at 5 mm/s).
 INVERSE_REUSE_RAD = 0.01
-# Between exact steps (forward kinematics, fresh Jacobian) the command follows the target's moves through the last
-# inverse Jacobian; an exact step comes after this much target travel: the stale inverse's error, under 1 % of the
-# travel (8 um), is then removed.
+# Between exact steps (forward kinematics of the commanded joints, then a Newton step) the command follows the
+# target's moves through the last inverse Jacobian; an exact step comes after this much target travel and removes
+# what the stale inverse left (under 1 % of the travel, 20 um).
 EXACT_STEP_TRAVEL_M = 0.002
 
 
@@ -120,7 +120,7 @@ class ArmKinematics:
             residual_rad = math.sqrt(error[3] ** 2 + error[4] ** 2 + error[5] ** 2)
             if residual_m < TOLERANCE_M and residual_rad < TOLERANCE_RAD:
                 break
-            q = np.minimum(np.maximum(q + self._step_inverse(q) @ error, PANDA_Q_LOW), PANDA_Q_HIGH)
+            q = clip_to_limits(q + self._step_inverse(q) @ error)
         return q, residual_m, residual_rad
 
     def reach(self, starts: list[np.ndarray], position_m: np.ndarray,
@@ -132,8 +132,7 @@ class ArmKinematics:
         """
         best: tuple[np.ndarray, float, float] | None = None
         for start in starts:
-            q0 = np.minimum(np.maximum(np.asarray(start, dtype=float), PANDA_Q_LOW), PANDA_Q_HIGH)
-            got = self.solve(q0, position_m, orientation)
+            got = self.solve(clip_to_limits(np.asarray(start, dtype=float)), position_m, orientation)
             if best is None or got[1] + got[2] < best[1] + best[2]:
                 best = got
             if got[1] < TOLERANCE_M and got[2] < TOLERANCE_RAD:
@@ -155,6 +154,11 @@ class ArmKinematics:
             self._client.disconnect()
         except pybullet.error:  # already gone
             pass
+
+
+def clip_to_limits(q: np.ndarray) -> np.ndarray:
+    """``q`` inside the Panda's joint limits."""
+    return np.minimum(np.maximum(q, PANDA_Q_LOW), PANDA_Q_HIGH)
 
 
 def _rotation_error(target: tuple[float, ...], current: list[float]) -> tuple[float, float, float]:

@@ -290,10 +290,6 @@ class PandaDigit:
             self.gravity_compensation.apply()
 
     # ---------------------------------------------------------------- measurements
-    def gripper_width_m(self) -> float:
-        """Measured gel-to-gel distance (the finger joint positions add up to it by construction of the URDF)."""
-        return float(sum(state[0] for state in self._joint_states(self.body_id, self.finger_joints)))
-
     def ee_position_m(self) -> np.ndarray:
         return np.array(self._link_state(self.body_id, self.ee_link, computeForwardKinematics=True)[4])
 

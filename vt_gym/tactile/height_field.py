@@ -118,10 +118,11 @@ class HeightField:
         self.thickness_m = float(thickness_m)
         h, w = self.heights.shape if self.heights.size else (1, 1)
         # Lateral bounds (m) of the stored window, to find where it lands after a move.
-        self._lo = np.array([grid.x0_m + self.f0 * grid.pitch_x_m, grid.y0_m + self.g0 * grid.pitch_y_m])
-        self._hi = self._lo + np.array([(w - 1) * grid.pitch_x_m, (h - 1) * grid.pitch_y_m])
-        self._box_list = [(x, y) for x in (self._lo[0], self._hi[0]) for y in (self._lo[1], self._hi[1])]
-        self._lo_list, self._hi_list = self._lo.tolist(), self._hi.tolist()
+        # Plain floats: read by the per-frame bookkeeping.
+        lo_x, lo_y = grid.x0_m + self.f0 * grid.pitch_x_m, grid.y0_m + self.g0 * grid.pitch_y_m
+        hi_x, hi_y = lo_x + (w - 1) * grid.pitch_x_m, lo_y + (h - 1) * grid.pitch_y_m
+        self._lo_list, self._hi_list = (lo_x, lo_y), (hi_x, hi_y)
+        self._box_list = [(x, y) for x in (lo_x, hi_x) for y in (lo_y, hi_y)]
         hx, hy = half_extent_m
         self._corner_list = [(sx * hx, sy * hy) for sx in (-1, 1) for sy in (-1, 1)]
 

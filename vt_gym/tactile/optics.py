@@ -143,11 +143,11 @@ class NoiseBank:
     offset, both drawn from the same generator. A bank stores noise + 128 as uint8 (std at most NOISE_STD_MAX, so
     the +-127 levels it holds cut off nothing but 4-sigma tails), and a frame is one saturating pass
     image + bank - 128: a third of the memory traffic of a positive and a negative pass. A pixel's noise in two
-    frames comes from different bank entries
-    unless bank and offset coincide (probability 1 / (banks * (pad + 1)^2)), so per pixel it is a fresh draw each
-    frame with the configured std (what the paper's per-pixel thresholds see). Two frames from the same bank are
-    shifted copies of each other, i.e. correlated at one spatial displacement; one bank is redrawn every
-    ``refill_interval`` frames so the sequence never cycles. All randomness comes from the generator: same seed,
+    frames comes from different bank entries unless bank and offset coincide (probability
+    1 / (banks * (pad + 1)^2)), so per pixel it is a fresh draw each frame with the configured std (what the
+    paper's per-pixel thresholds see). Two frames from the same bank are shifted copies of each other, i.e.
+    correlated at one spatial displacement; one bank is redrawn every ``refill_interval`` frames so the sequence
+    never cycles. All randomness comes from the generator: same seed,
     same frames.
     """
 

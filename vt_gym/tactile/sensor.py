@@ -72,14 +72,13 @@ class TactileFrame:
     """
 
     rgb: np.ndarray
-    depth_image: DepthImage | np.ndarray
+    depth_image: DepthImage
     contact: bool
     bodies: tuple[int, ...] = ()
 
     @property
     def depth(self) -> np.ndarray:
-        d = self.depth_image
-        return d.image() if isinstance(d, DepthImage) else d
+        return self.depth_image.image()
 
 
 class DigitSensor:
@@ -128,8 +127,8 @@ class DigitSensor:
         self.last_frame: TactileFrame | None = None
         # (patch origin, patch depth, noise-free image, depth image) of the last contact frame rendered
         self._last_clean: tuple | None = None
-        self._no_depth = np.zeros((self.height, self.width), np.float32)
-        self._no_depth.setflags(write=False)
+        # all zero: an empty block (built once, on first use, and shared by every frame without contact)
+        self._no_depth = DepthImage((self.height, self.width), np.zeros((0, 0), np.float32), 0, 0)
 
     @property
     def background(self) -> np.ndarray:
