@@ -17,7 +17,7 @@ import numpy as np
 
 from vt_gym.params import check_range
 
-# Largest per-pixel noise std (grey levels): a noise bank holds +-127 levels around its bias in uint8
+# Largest per-pixel noise std (grey levels): a noise bank holds +-127 levels in int8
 # (optics.NoiseBank), which is 4.2 sigma at 30, over four times the DIGIT's std 7.
 NOISE_STD_MAX = 30.0
 # (low, high) inclusive bounds of every scalar field; tuples are checked element-wise.

@@ -425,7 +425,7 @@ class GelGeometry:
         connector covers a thin band of the patch), which keeps many-shape compounds cheap.
         """
         shape = np.broadcast(gx, gy).shape
-        z = np.full(shape, np.inf)
+        z = np.full(shape, np.inf, np.float32 if raw else np.float64)  # raw heights are stored as float32 fields
         grid = gx.ndim == 2 and gx.shape[0] == 1 and gy.shape[1] == 1
         if not grid:  # sub-samples (N, sub, sub) around N sample points: select whole points per shape
             cx = np.broadcast_to(gx, shape).reshape(shape[0], -1).mean(axis=1)
@@ -447,9 +447,15 @@ class GelGeometry:
                 sx, sy = gx[sub], gy[sub]
             if extra is not None:
                 height = _hull_entry_height(extra, sx, sy, self._bin_m) + hull_lift_m
+            elif grid and s.kind == _BOX:
+                height = _box_entry_height_grid(s, centre, srot, sx[0], sy[:, 0], self.z_from)
             else:
                 height = _entry_height(s, centre, srot, sx, sy, self.z_from)
-            z[sub] = np.minimum(z[sub], height)
+            if grid:  # a view: in place
+                view = z[sub]
+                np.minimum(view, height, out=view)
+            else:  # an index array selects a copy
+                z[sub] = np.minimum(z[sub], height)
         return z if raw else np.clip(-z, 0.0, self.config.gel_thickness_m)
 
     # ------------------------------------------------------------------------------------------------ rays
@@ -840,6 +846,10 @@ def _place_shapes(
     """
     lift = np.array([0.0, 0.0, lift_m])
     placed = []
+    boxes = [s for s in shapes if s.kind == _BOX]
+    if len(boxes) > 1:  # a compound of boxes (a ridged connector): all at once
+        placed += _place_boxes(origin, rot, com_pos, com_rot, boxes, lift_m)
+        shapes = [s for s in shapes if s.kind != _BOX]
     for s in shapes:
         centre = rot.T @ (com_pos + com_rot @ s.pos - origin)
         srot = rot.T @ com_rot @ s.rot  # shape axes in the gel frame (columns)
@@ -852,6 +862,31 @@ def _place_shapes(
         if window is not None:
             placed.append((s, centre, srot, extra, window))
     return placed
+
+
+def _place_boxes(
+    origin: np.ndarray, rot: np.ndarray, com_pos: np.ndarray, com_rot: np.ndarray, boxes: list[_Shape],
+    lift_m: float,
+) -> list[tuple]:
+    """``_place_shapes`` for boxes, vectorised over them (the per-shape NumPy calls on 3-vectors cost ~30 us each)."""
+    pos = np.array([b.pos for b in boxes])
+    axes = rot.T @ com_rot
+    centres = (com_pos - origin) @ rot + pos @ axes.T
+    srots = np.matmul(axes, np.array([b.rot for b in boxes]))
+    half = np.array([b.half for b in boxes])
+    corners = centres[:, None, :] + np.einsum("nkj,nij->nki", _SIGNS * half[:, None, :], srots)
+    z = corners[..., 2] - lift_m  # heights in the lowered frame
+    a_z, b_z = z[:, _BOX_EDGES[:, 0]], z[:, _BOX_EDGES[:, 1]]
+    a_xy, b_xy = corners[:, _BOX_EDGES[:, 0], :2], corners[:, _BOX_EDGES[:, 1], :2]
+    cross = (a_z < 0.0) != (b_z < 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(cross, a_z / (a_z - b_z), 0.0)
+    # Candidate points of the below-plane part: corners below the plane and edges' crossings of it.
+    xy = np.concatenate([corners[..., :2], a_xy + t[..., None] * (b_xy - a_xy)], axis=1)
+    keep = np.concatenate([z < 0.0, cross], axis=1)[..., None]
+    lo = np.where(keep, xy, np.inf).min(axis=1)
+    hi = np.where(keep, xy, -np.inf).max(axis=1)
+    return [(b, centres[n], srots[n], None, (lo[n], hi[n])) for n, b in enumerate(boxes) if keep[n].any()]
 
 
 def _below_plane_window(s: _Shape, centre: np.ndarray, srot: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
@@ -940,6 +975,51 @@ def _entry_height(
                 t = np.where(ok, np.minimum(t, tc), t)
         t = np.where(inside, 0.0, t)
     return z0 + t
+
+
+def _box_entry_height_grid(
+    s: _Shape, centre: np.ndarray, srot: np.ndarray, xs: np.ndarray, ys: np.ndarray, z0: float
+) -> np.ndarray:
+    """``_entry_height`` of a box on the grid ``xs`` x ``ys`` (float32, rows = ys), from planes.
+
+    All rays are parallel, so each slab's entry and exit parameters are linear in (x, y): a plane, evaluated as a
+    row plus a column (one pass over the grid). Entry = the last slab entered, exit = the first left; about a
+    third of the passes of the per-point slab test, in float32 (a plane's rounding is below 0.1 um here).
+    """
+    dvec = srot[2, :]  # the ray direction (gel +z) in the box frame
+    # Ray origin in the box frame, o_k = ox_k x + oy_k y + oc_k.
+    ox, oy = srot[0, :], srot[1, :]
+    oc = -centre[0] * ox - centre[1] * oy + (z0 - centre[2]) * dvec
+    t_in = t_out = outside = None
+    for k in range(3):
+        h = float(s.half[k])
+        if abs(dvec[k]) < _EPS:  # parallel to this slab: inside it or missed everywhere
+            o = _plane(ox[k], oy[k], oc[k], xs, ys)
+            off = np.abs(o) > h
+            outside = off if outside is None else outside | off
+            continue
+        # t = (+-h - o_k) / d_k; the near face is -h for d_k > 0.
+        near, far = (-h, h) if dvec[k] > 0 else (h, -h)
+        inv = 1.0 / dvec[k]
+        t1 = _plane(-ox[k] * inv, -oy[k] * inv, (near - oc[k]) * inv, xs, ys)
+        t2 = _plane(-ox[k] * inv, -oy[k] * inv, (far - oc[k]) * inv, xs, ys)
+        t_in = t1 if t_in is None else np.maximum(t_in, t1, out=t_in)
+        t_out = t2 if t_out is None else np.minimum(t_out, t2, out=t_out)
+    shape = (len(ys), len(xs))
+    if t_in is None:  # degenerate rotation: never happens for a unit direction
+        return np.full(shape, np.inf, np.float32)
+    np.maximum(t_in, 0.0, out=t_in)
+    miss = t_out < t_in
+    if outside is not None:
+        miss |= outside
+    t_in += np.float32(z0)
+    t_in[miss] = np.inf
+    return t_in
+
+
+def _plane(a: float, b: float, c: float, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """a x + b y + c on the grid xs x ys (rows = ys), float32."""
+    return (a * xs).astype(np.float32)[None, :] + (b * ys + c).astype(np.float32)[:, None]
 
 
 def _lower_faces(s: _Shape, centre: np.ndarray, srot: np.ndarray) -> tuple[np.ndarray, ...] | None:

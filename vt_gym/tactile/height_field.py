@@ -108,9 +108,21 @@ class HeightField:
         self.interpolate_heights = bool(interpolate_heights)
         self.border_m = float(border_m)  # how far beyond the sensing area the heights were stored
         self.heights = np.ascontiguousarray(heights, dtype=np.float32)
+        self._work_buffer: np.ndarray | None = None  # see _work
         self._row_min = self.heights.min(axis=1) if self.heights.size else np.zeros(0, np.float32)
         self._col_min = self.heights.min(axis=0) if self.heights.size else np.zeros(0, np.float32)
+        # Plain floats for the per-frame tests: every row (column) reaches below a plane above these.
+        self._rows_all_below = float(self._row_min.max()) if self.heights.size else 0.0
+        self._cols_all_below = float(self._col_min.max()) if self.heights.size else 0.0
+        self._lowest = float(self._row_min.min()) if self.heights.size else 0.0
         self.f0, self.g0 = int(f0), int(g0)
+        # The stored points' gel coordinates (float32 is exact to 1 nm here), and the GEMM operands of ``depth``
+        # whose constant column and row of ones are set once.
+        n_rows, n_cols = self.heights.shape if self.heights.size else (0, 0)
+        self._x_m = (grid.x0_m + (self.f0 + np.arange(n_cols)) * grid.pitch_x_m).astype(np.float32)
+        self._y_m = (grid.y0_m + (self.g0 + np.arange(n_rows)) * grid.pitch_y_m).astype(np.float32)
+        self._ones_y = np.ones((n_rows, 2), np.float32)  # column 1: the plane's row term
+        self._x_ones = np.ones((2, n_cols), np.float32)  # row 0: the plane's column term
         self.grid = grid
         self.rel_pos = np.array(rel_pos, dtype=float)
         self.rel_rot = np.array(rel_rot, dtype=float)
@@ -187,26 +199,47 @@ class HeightField:
             abs(lo_y - e1), abs(hi_y - e1)) + e2
         if self.interpolate_heights:
             return True, self._sampled_heights(d, e, i0, i1, j0, j1)
-        rows = np.flatnonzero(self._row_min < plane_top)
-        cols = np.flatnonzero(self._col_min < plane_top)
-        if rows.size == 0 or cols.size == 0:
-            return True, None
-        ra, rb = max(0, rows[0] - s), min(self.heights.shape[0], rows[-1] + 1 + s)
-        ca, cb = max(0, cols[0] - s), min(self.heights.shape[1], cols[-1] + 1 + s)
-        x_old = (g.x0_m + (self.f0 + np.arange(ca, cb)) * px - e0) * a_x
-        y_old = (g.y0_m + (self.g0 + np.arange(ra, rb)) * py - e1) * a_y
-        stored = np.subtract(x_old.astype(np.float32)[None, :] + np.float32(e2), self.heights[ra:rb, ca:cb])
-        stored += y_old.astype(np.float32)[:, None]
-        if abs(d22 - 1.0) > 1e-7:
-            stored *= np.float32(1.0 / d22)
-        np.clip(stored, 0.0, self.thickness_m, out=stored)
-        # Each sample is the mean over its cell of fine points: box-filter the stored indentation once (s x s
-        # points, the cell), then read it at the samples' old positions (bilinear) instead of moving every point.
-        # Zero-padded first: a cell centred just outside the stored block still averages the points inside it.
+        n_rows, n_cols = self.heights.shape
+        if plane_top > self._rows_all_below:  # a pressed object: every row (column) reaches below the plane
+            ra, rb = 0, n_rows
+        else:
+            rows = np.flatnonzero(self._row_min < plane_top)
+            if rows.size == 0:
+                return True, None
+            ra, rb = max(0, rows[0] - s), min(n_rows, rows[-1] + 1 + s)
+        if plane_top > self._cols_all_below:
+            ca, cb = 0, n_cols
+        else:
+            cols = np.flatnonzero(self._col_min < plane_top)
+            if cols.size == 0:
+                return True, None
+            ca, cb = max(0, cols[0] - s), min(n_cols, cols[-1] + 1 + s)
+        # The plane at the stored points is x_term[col] + y_term[row]: the product of (rows x 2) [1, y_term] and
+        # (2 x cols) [x_term; 1].
+        ones_y, x_ones = self._ones_y[ra:rb], self._x_ones[:, ca:cb]
+        np.multiply(self._y_m[ra:rb] - np.float32(e1), np.float32(a_y), out=ones_y[:, 1])
+        np.multiply(self._x_m[ca:cb] - np.float32(e0), np.float32(a_x), out=x_ones[0])
+        x_ones[0] += np.float32(e2)
+        # The block sits in a reused buffer inside a zero ring `pad` wide: each sample is the mean over its cell of
+        # fine points, so the indentation is box-filtered once (s x s points, the cell; a cell centred just outside
+        # the block still averages the points inside it), then read at the samples' old positions (bilinear)
+        # instead of moving every point.
         pad = s // 2 + 1
-        stored = cv2.copyMakeBorder(stored, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=0.0)
+        ring = self._work(pad)[ra:rb + 2 * pad, ca:cb + 2 * pad]
+        stored = ring[pad:-pad, pad:-pad]
+        # plane - Z0 in one pass (GEMM with the stored heights as its added term).
+        cv2.gemm(ones_y, x_ones, 1.0, self.heights[ra:rb, ca:cb], -1.0, dst=stored)
+        # (plane - Z0) / D_zz clipped to [0, T] is (plane - Z0) clipped to [0, T D_zz], divided by D_zz after the
+        # (linear) filter and warp: on the samples, 25 times fewer points. The upper bound rarely binds (a
+        # point pressed through the whole gel); then only the zero clip is needed, a cheaper pass.
+        top = self.thickness_m * d22
+        if plane_top - self._lowest > top:
+            np.clip(stored, 0.0, top, out=stored)
+        else:
+            cv2.threshold(stored, 0.0, 0.0, cv2.THRESH_TOZERO, dst=stored)
+        ring[:pad], ring[-pad:], ring[pad:-pad, :pad], ring[pad:-pad, -pad:] = 0.0, 0.0, 0.0, 0.0
+        cv2.blur(ring, (s, s), dst=ring, borderType=cv2.BORDER_CONSTANT)
         ra, ca = ra - pad, ca - pad
-        cv2.blur(stored, (s, s), dst=stored, borderType=cv2.BORDER_CONSTANT)
         # Destination sample (jj, ii) -> its metres -> old metres -> index (u, v) in the computed block:
         # x = sx jj + x_c, y = sy ii + y_c; old = D_xy (x, y) + e; (u, v) = (old - grid origin) / pitch - block start.
         centre = (s - 1) / 2.0
@@ -214,14 +247,24 @@ class HeightField:
         x_c, y_c = g.x0_m + (j0 * s + centre) * px, g.y0_m + (i0 * s + centre) * py
         u = [d00 * sx / px, d01 * sy / px, (d00 * x_c + d01 * y_c + e0 - g.x0_m) / px - (self.f0 + ca)]
         v = [d10 * sx / py, d11 * sy / py, (d10 * x_c + d11 * y_c + e1 - g.y0_m) / py - (self.g0 + ra)]
-        samples = cv2.warpAffine(stored, np.array([u, v]), (j1 - j0, i1 - i0),
+        samples = cv2.warpAffine(ring, np.array([u, v]), (j1 - j0, i1 - i0),
                                  flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT,
                                  borderValue=0.0)
-        rows, cols = np.flatnonzero(samples.any(axis=1)), np.flatnonzero(samples.any(axis=0))
-        if rows.size == 0:
+        # Crop to the samples that indent (one compare and OpenCV's bounding box of the non-zero mask).
+        c0, r0, cw, rh = cv2.boundingRect((samples > 0.0).view(np.uint8))
+        if cw == 0:
             return True, None
-        r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
-        return True, (i0 + int(r0), j0 + int(c0), np.ascontiguousarray(samples[r0:r1, c0:c1]))
+        samples = np.ascontiguousarray(samples[r0:r0 + rh, c0:c0 + cw])
+        if d22 != 1.0:
+            samples *= np.float32(1.0 / d22)
+        return True, (i0 + r0, j0 + c0, samples)
+
+    def _work(self, pad: int) -> np.ndarray:
+        """The reused float32 buffer of the stored heights' shape plus ``pad`` on each side (see ``depth``)."""
+        if self._work_buffer is None:
+            h, w = self.heights.shape
+            self._work_buffer = np.empty((h + 2 * pad, w + 2 * pad), np.float32)
+        return self._work_buffer
 
     def _sampled_heights(self, d: np.ndarray, e: np.ndarray, i0: int, i1: int, j0: int, j1: int):
         """Heights read at the samples' old positions (bilinear), then the plane and the clip: sub must be 1."""

@@ -23,7 +23,24 @@ import numpy as np
 
 from vt_gym.tactile.config import DigitConfig, ImageGrid
 
-NOISE_BIAS = 128  # a noise bank stores noise + 128 in uint8, +-127 levels: over 4 sigma up to config.NOISE_STD_MAX
+# Frames are built in a signed form, int8 = uint8 level - 128 (the same bits with the top one flipped), so that adding
+# the signed noise is one saturating int8 add, clip(level + noise, 0, 255) in one SIMD pass: OpenCV has no saturating
+# uint8 + int8, and its float-converting addWeighted costs five times as much. A bank holds +-127 levels, over
+# 4 sigma up to config.NOISE_STD_MAX.
+SIGNED_OFFSET = 128
+_NOISE_LIMIT = 127
+
+
+def _signed(image: np.ndarray) -> np.ndarray:
+    """The signed form (int8, level - 128) of a uint8 image, as a new array."""
+    return np.bitwise_xor(image, np.uint8(SIGNED_OFFSET)).view(np.int8)
+
+
+def unsigned(signed: np.ndarray) -> np.ndarray:
+    """The uint8 image of a signed-form one, in place (returns a uint8 view of the same memory)."""
+    out = signed.view(np.uint8)
+    np.bitwise_xor(out, np.uint8(SIGNED_OFFSET), out=out)
+    return out
 
 
 class DigitOptics:
@@ -54,17 +71,20 @@ class DigitOptics:
         background *= vig[..., None]
         self.background = np.clip(np.rint(background), 0, 255).astype(np.uint8)
         self.background.setflags(write=False)
-        self._background_f32 = self.background.astype(np.float32)
+        # The signed form (level - 128, see NoiseBank) that frames are built in before the noise is added.
+        self.background_signed = _signed(self.background)
+        self.background_signed.setflags(write=False)
+        self._background_f32_signed = self.background.astype(np.float32) - float(SIGNED_OFFSET)
         # Shading coefficients at every sample: delta_c = sum_l colour_lc * gain * w_l * vig * (n.l - n0.l).
         sx, sy = np.meshgrid(grid.xs_m, grid.ys_m)
         vig_s, lights_s = self._lights(sx, sy)
         self.vignette_s = vig_s.astype(np.float32)
-        n_l = len(lights_s)
-        self.lx = np.stack([q[0] for q in lights_s]).astype(np.float32)
-        self.ly = np.stack([q[1] for q in lights_s]).astype(np.float32)
+        # Per LED (leading axis): -l_x, -l_y, l_z and gain x weight x vignetting at every sample.
+        self.neg_lx = -np.stack([q[0] for q in lights_s]).astype(np.float32)
+        self.neg_ly = -np.stack([q[1] for q in lights_s]).astype(np.float32)
         self.lz = np.stack([q[2] for q in lights_s]).astype(np.float32)
         self.gain = np.stack([cfg.shading_gain * q[3] * vig_s for q in lights_s]).astype(np.float32)
-        self._terms = [(c, i, float(colors[i, c])) for i in range(n_l) for c in range(3) if colors[i, c] != 0.0]
+        self.colors = colors.astype(np.float32)  # (L, 3): LED l's RGB
 
     def _lights(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, list[tuple[np.ndarray, ...]]]:
         """Vignetting and, per LED, the unit vector to it (lx, ly, lz) and its weight at gel points (x, y, 0)."""
@@ -88,12 +108,14 @@ class DigitOptics:
         return cv2.GaussianBlur(depth, (0, 0), sigmaX=self.sigma_u, sigmaY=self.sigma_v,
                                 borderType=cv2.BORDER_REPLICATE)
 
-    def render(self, depth: np.ndarray, i0: int, j0: int) -> tuple[np.ndarray, np.ndarray, int, int]:
-        """Shade the smoothed indentation samples ``[i0:, j0:]``.
+    def render(self, depth: np.ndarray, i0: int, j0: int) -> np.ndarray:
+        """The noise-free frame, in the signed form NoiseBank.apply takes, of the smoothed samples ``[i0:, j0:]``.
 
-        Returns the noise-free uint8 RGB frame and the pixel depth block (float32 m) with its top-left pixel.
+        Signed form: int8 = uint8 level - 128 (see NoiseBank). Everything is computed on the sample grid except
+        the final bilinear upsampling of the colour change and its saturating sum with the exact per-pixel
+        background: pixel-size float arrays are 0.85 MB each, and every pass over one is memory-bound.
         """
-        cfg, g = self.config, self.grid
+        cfg = self.config
         h, w = depth.shape
         rs, cs = slice(i0, i0 + h), slice(j0, j0 + w)
         # Pressed surface z = -h: inner normal (-h_x, -h_y, -1) / N, seen by the camera and the LEDs.
@@ -101,38 +123,60 @@ class DigitOptics:
                        borderType=cv2.BORDER_REPLICATE)
         hy = cv2.Sobel(depth, cv2.CV_32F, 0, 1, ksize=3, scale=1.0 / (8.0 * self.pitch_y_m),
                        borderType=cv2.BORDER_REPLICATE)
-        inv_n = 1.0 / np.sqrt(1.0 + hx * hx + hy * hy)
+        inv_n = hx * hx
+        inv_n += hy * hy
+        inv_n += 1.0
+        inv_n = 1.0 / np.sqrt(inv_n)
+        # All LEDs at once, (L, h, w): n.l = (-h_x l_x - h_y l_y - l_z) / N, clipped at 0, minus the flat gel's.
+        lz = self.lz[:, rs, cs]
+        ndotl = self.neg_lx[:, rs, cs] * hx
+        ndotl += self.neg_ly[:, rs, cs] * hy
+        ndotl -= lz
+        ndotl *= inv_n
+        np.maximum(ndotl, 0.0, out=ndotl)
+        ndotl += lz
+        ndotl *= self.gain[:, rs, cs]
+        # Colour change per sample: the LEDs' colours mixed (one small matrix product, already HxWx3-interleaved)
+        # plus the lumped brightness of the indentation.
+        delta = (ndotl.reshape(len(lz), -1).T @ self.colors).reshape(h, w, 3)
         bright = (cfg.indentation_levels * -np.expm1(-depth / cfg.indentation_scale_m)) * self.vignette_s[rs, cs]
-        delta = np.repeat(bright[..., None], 3, axis=2)
-        per_light: dict[int, np.ndarray] = {}
-        for c, i, col in self._terms:
-            if i not in per_light:
-                lz = self.lz[i, rs, cs]
-                ndotl = (-(hx * self.lx[i, rs, cs]) - hy * self.ly[i, rs, cs] - lz) * inv_n
-                np.maximum(ndotl, 0.0, out=ndotl)
-                per_light[i] = (ndotl + lz) * self.gain[i, rs, cs]
-            delta[..., c] += col * per_light[i]
+        delta += bright[..., None]
+        window = self._pixel_window(h, w, i0, j0)
+        r0, c0, a, b, e, f = window
+        delta = self._upsample(delta)[a - r0:b - r0, e - c0:f - c0]
+        # The background around the block, then the block in one pass: float sum, rounded and saturated (to
+        # -128..127: the signed form of 0..255), written into the frame.
+        out = np.empty_like(self.background_signed)
+        bg = self.background_signed
+        out[:a], out[b:], out[a:b, :e], out[a:b, f:] = bg[:a], bg[b:], bg[a:b, :e], bg[a:b, f:]
+        cv2.add(delta, self._background_f32_signed[a:b, e:f], dst=out[a:b, e:f], dtype=cv2.CV_8S)
+        return out
+
+    def depth_pixels(self, depth: np.ndarray, i0: int, j0: int) -> tuple[np.ndarray, int, int]:
+        """The smoothed samples ``[i0:, j0:]`` upsampled to image pixels: (float32 block in metres, row, col)."""
+        r0, c0, a, b, e, f = self._pixel_window(*depth.shape, i0, j0)
+        return self._upsample(depth)[a - r0:b - r0, e - c0:f - c0], a, e
+
+    def _upsample(self, samples: np.ndarray) -> np.ndarray:
+        """Bilinear from samples to pixels: exact to p^2 / (8 R) (2 um for a sphere of R = 8 mm at 0.375 mm pitch)
+        on the smoothed field, no overshoot at edges, and 6x cheaper than OpenCV's bicubic (whose ripple is larger).
+        """
+        su, sv = self.grid.step_u, self.grid.step_v
+        if su == 1 and sv == 1:
+            return samples
+        h, w = samples.shape[:2]
+        return cv2.resize(samples, (w * su, h * sv), interpolation=cv2.INTER_LINEAR)
+
+    def _pixel_window(self, h: int, w: int, i0: int, j0: int) -> tuple[int, int, int, int, int, int]:
+        """Pixel block of samples ``[i0:i0+h, j0:j0+w]``: its top-left (r0, c0) and its part inside the image,
+        rows [a, b) and columns [e, f) (cells may stick out of the image at the borders)."""
+        g = self.grid
         su, sv = g.step_u, g.step_v
-        if su > 1 or sv > 1:
-            # Bilinear: exact to p^2 / (8 R) (2 um for a sphere of R = 8 mm at 0.375 mm pitch) on the smoothed
-            # field, no overshoot at edges, and 6x cheaper than OpenCV's bicubic (whose ripple is larger).
-            size = (w * su, h * sv)
-            delta = cv2.resize(delta, size, interpolation=cv2.INTER_LINEAR)
-            depth = cv2.resize(depth, size, interpolation=cv2.INTER_LINEAR)
-        # Crop the pixel block (cells may stick out of the image at the borders).
         r0 = int(g.rows[i0]) - (sv - 1) // 2
         c0 = int(g.cols[j0]) - (su - 1) // 2
-        a, b = max(r0, 0), min(r0 + delta.shape[0], self.height)
-        e, f = max(c0, 0), min(c0 + delta.shape[1], self.width)
-        # One pass: float sum, rounded and saturated to 0..255.
-        rgb = cv2.add(delta[a - r0:b - r0, e - c0:f - c0], self._background_f32[a:b, e:f], dtype=cv2.CV_8U)
-        if rgb.shape[:2] == (self.height, self.width):
-            out = rgb
-        else:
-            out = self.background.copy()
-            out[a:b, e:f] = rgb
-        depth_px = depth[a - r0:b - r0, e - c0:f - c0]
-        return out, depth_px, a, e
+        a, b = max(r0, 0), min(r0 + h * sv, self.height)
+        e, f = max(c0, 0), min(c0 + w * su, self.width)
+        return r0, c0, a, b, e, f
 
 
 class NoiseBank:
@@ -140,14 +184,13 @@ class NoiseBank:
 
     ``banks`` frames of (H + pad) x (W + pad) x 3 i.i.d. N(0, std^2) noise (rounded to integer levels, so the std
     is sqrt(std^2 + 1/12)) are drawn from the generator once; each frame takes one bank at a random (dy, dx)
-    offset, both drawn from the same generator. A bank stores noise + 128 as uint8 (std at most NOISE_STD_MAX, so
-    the +-127 levels it holds cut off nothing but 4-sigma tails), and a frame is one saturating pass
-    image + bank - 128: a third of the memory traffic of a positive and a negative pass. A pixel's noise in two
-    frames comes from different bank entries unless bank and offset coincide (probability
-    1 / (banks * (pad + 1)^2)), so per pixel it is a fresh draw each frame with the configured std (what the
-    paper's per-pixel thresholds see). Two frames from the same bank are shifted copies of each other, i.e.
-    correlated at one spatial displacement; one bank is redrawn every ``refill_interval`` frames so the sequence
-    never cycles. All randomness comes from the generator: same seed,
+    offset, both drawn from the same generator. A bank stores the noise as int8 (std at most NOISE_STD_MAX, so
+    the +-127 levels it holds cut off nothing but 4-sigma tails), and a frame is one saturating int8 pass over the
+    signed-form image (see SIGNED_OFFSET). A pixel's noise in two frames comes from different bank entries unless
+    bank and offset coincide (probability 1 / (banks * (pad + 1)^2)), so per pixel it is a fresh draw each frame
+    with the configured std (what the paper's per-pixel thresholds see). Two frames from the same bank are shifted
+    copies of each other, i.e. correlated at one spatial displacement; one bank is redrawn every
+    ``refill_interval`` frames so the sequence never cycles. All randomness comes from the generator: same seed,
     same frames.
     """
 
@@ -158,8 +201,7 @@ class NoiseBank:
         self.n_banks = int(config.noise_banks)
         self.pad = int(config.noise_pad_px)
         self.refill_interval = int(config.noise_refill_interval)
-        shape = (self.n_banks, self.height + self.pad, self.width + self.pad, 3)
-        self._biased = np.full(shape, NOISE_BIAS, np.uint8)  # noise + NOISE_BIAS
+        self._banks = np.zeros((self.n_banks, self.height + self.pad, self.width + self.pad, 3), np.int8)
         self._choices = self.n_banks * (self.pad + 1) ** 2  # (bank, dy, dx) combinations, drawn as one integer
         self.reseed(rng)
 
@@ -173,17 +215,16 @@ class NoiseBank:
                 self._fill(b)
 
     def _fill(self, b: int) -> None:
-        n = self.rng.standard_normal(self._biased.shape[1:], dtype=np.float32)
+        n = self.rng.standard_normal(self._banks.shape[1:], dtype=np.float32)
         n *= self.std
-        n += NOISE_BIAS
         np.rint(n, out=n)
-        np.clip(n, NOISE_BIAS - 127, NOISE_BIAS + 127, out=n)
-        self._biased[b] = n
+        np.clip(n, -_NOISE_LIMIT, _NOISE_LIMIT, out=n)
+        self._banks[b] = n
 
-    def apply(self, image: np.ndarray) -> np.ndarray:
-        """A new uint8 image: ``image`` plus this frame's noise, saturated to 0..255."""
+    def apply(self, signed_image: np.ndarray) -> np.ndarray:
+        """A new uint8 image: the signed-form image (see SIGNED_OFFSET) plus this frame's noise, saturated."""
         if self.std <= 0.0:
-            return image.copy()
+            return unsigned(signed_image.copy())
         self._frames += 1
         if self.refill_interval and self._frames % self.refill_interval == 0:
             self._fill(self._next_refill)
@@ -191,6 +232,5 @@ class NoiseBank:
         # One uniform draw picks bank and offsets (Generator.random costs a fraction of Generator.integers)
         b, rest = divmod(min(int(self.rng.random() * self._choices), self._choices - 1), (self.pad + 1) ** 2)
         dy, dx = divmod(rest, self.pad + 1)
-        bank = self._biased[b, dy:dy + self.height, dx:dx + self.width]
-        # Exact: integer levels summed in float and saturated to 0..255
-        return cv2.addWeighted(image, 1.0, bank, 1.0, -float(NOISE_BIAS))
+        bank = self._banks[b, dy:dy + self.height, dx:dx + self.width]
+        return unsigned(cv2.add(signed_image, bank))

@@ -42,23 +42,27 @@ def _set_opencv_threads() -> None:
 
 
 class DepthImage:
-    """A frame's full-size depth image from its contact block, built on first use and then shared (read-only).
+    """A frame's full-size depth image, upsampled from its smoothed samples on first use, then shared (read-only).
 
-    An env's observations use only the RGB image: building the HxW float image every frame (a 0.3 MB fill and
-    copy at 320x240) would be spent on nothing there.
+    An env's observations use only the RGB image: upsampling the indentation to pixels and filling the HxW float
+    image every frame (two passes over 0.3 MB at 320x240) would be spent on nothing there.
     """
 
-    __slots__ = ("_shape", "_block", "_r0", "_c0", "_image")
+    __slots__ = ("_shape", "_optics", "_samples", "_i0", "_j0", "_image")
 
-    def __init__(self, shape: tuple[int, int], block: np.ndarray, r0: int, c0: int) -> None:
-        self._shape, self._block, self._r0, self._c0 = shape, block, r0, c0
+    def __init__(self, shape: tuple[int, int], optics: DigitOptics | None = None, samples: np.ndarray | None = None,
+                 i0: int = 0, j0: int = 0) -> None:
+        """``optics`` None: no indentation anywhere."""
+        self._shape, self._optics, self._samples, self._i0, self._j0 = shape, optics, samples, i0, j0
         self._image: np.ndarray | None = None
 
     def image(self) -> np.ndarray:
         if self._image is None:
             image = np.zeros(self._shape, np.float32)
-            h, w = self._block.shape
-            image[self._r0:self._r0 + h, self._c0:self._c0 + w] = self._block
+            if self._optics is not None:
+                block, r0, c0 = self._optics.depth_pixels(self._samples, self._i0, self._j0)
+                h, w = block.shape
+                image[r0:r0 + h, c0:c0 + w] = block
             image.setflags(write=False)
             self._image = image
         return self._image
@@ -125,10 +129,10 @@ class DigitSensor:
         self.noise = NoiseBank(self.width, self.height, self.config, _as_generator(seed))
         self.last_contact = False
         self.last_frame: TactileFrame | None = None
-        # (patch origin, patch depth, noise-free image, depth image) of the last contact frame rendered
+        # (patch origin, patch depth, noise-free signed-form image, depth image) of the last contact frame
         self._last_clean: tuple | None = None
-        # all zero: an empty block (built once, on first use, and shared by every frame without contact)
-        self._no_depth = DepthImage((self.height, self.width), np.zeros((0, 0), np.float32), 0, 0)
+        # all zero (built once, on first use, and shared by every frame without contact)
+        self._no_depth = DepthImage((self.height, self.width))
 
     @property
     def background(self) -> np.ndarray:
@@ -161,7 +165,7 @@ class DigitSensor:
         """Measure the contact now and return the frame; updates ``last_contact`` and ``last_frame``."""
         patch = self.geometry.compute()
         if patch is None:
-            base, depth = self.optics.background, self._no_depth
+            base, depth = self.optics.background_signed, self._no_depth
             bodies: tuple[int, ...] = ()
             self._last_clean = None
         else:
@@ -176,9 +180,9 @@ class DigitSensor:
                 base, depth = last[2], last[3]  # the same indentation: only the noise is new
             else:
                 smooth = self.optics.smooth(patch.depth)
-                base, block, r0, c0 = self.optics.render(smooth, patch.i0, patch.j0)
+                base = self.optics.render(smooth, patch.i0, patch.j0)
                 # shared by the frames that repeat this indentation
-                depth = DepthImage((self.height, self.width), block, r0, c0)
+                depth = DepthImage((self.height, self.width), self.optics, smooth, patch.i0, patch.j0)
                 self._last_clean = ((patch.i0, patch.j0), patch.depth, base, depth)
         rgb = self.noise.apply(base)
         self.last_contact = patch is not None
