@@ -16,7 +16,7 @@ from pybullet_utils.bullet_client import BulletClient
 
 from vt_gym.tactile import DigitConfig, DigitSensor, TactileFrame
 from vt_gym.tactile.bench import icosphere
-from vt_gym.tactile.geometry import _dilate, _second_difference
+from vt_gym.tactile.geometry import _BOX, _box_entry_height_grid, _dilate, _entry_height, _second_difference, _Shape
 
 PX_M = 0.024 / 320  # default pixel pitch at 320x240 (0.075 mm)
 
@@ -189,6 +189,43 @@ def test_config_defaults_and_errors(client):
     with pytest.raises(TypeError, match="seed"):
         DigitSensor(client, gel.body, seed="1")
     assert DigitSensor(client, gel.body, noise_std=3, light_angles_deg=[0, 120, 240]).config.noise_std == 3
+
+
+def test_signed_form_noise_add_is_the_saturated_sum_for_every_level_and_noise():
+    # Frames are built as level - 128 in int8 so that one saturating int8 add is clip(level + noise, 0, 255).
+    import cv2
+
+    from vt_gym.tactile.optics import _signed, unsigned
+
+    levels = np.repeat(np.arange(256, dtype=np.uint8), 255).reshape(256, 85, 3)
+    noise = np.tile(np.arange(-127, 128, dtype=np.int8), (256, 1)).reshape(256, 85, 3)
+    got = unsigned(cv2.add(_signed(levels), noise))
+    assert got.dtype == np.uint8
+    assert np.array_equal(got, np.clip(levels.astype(int) + noise, 0, 255))
+    assert np.array_equal(unsigned(_signed(levels)), levels)
+
+
+def test_box_entry_heights_from_slab_planes_match_the_per_point_slab_test():
+    # Height fields take a box's entry heights from its slab planes on the grid; the per-point test is the reference.
+    rng = np.random.default_rng(4)
+    xs, ys = np.linspace(-0.012, 0.012, 97), np.linspace(-0.009, 0.009, 73)
+    for trial in range(20):
+        q = rng.normal(size=4) if trial % 4 else np.array([0.0, 0.0, 0.0, 1.0])  # axis-aligned: parallel slabs
+        q /= np.linalg.norm(q)
+        x, y, z, w = q
+        rot = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        half = rng.uniform(0.001, 0.008, 3)
+        box = _Shape(_BOX, half, 0.0, np.zeros(3), np.eye(3))
+        centre = np.array([*rng.uniform(-0.006, 0.006, 2), rng.uniform(-0.004, 0.006)])
+        fast = _box_entry_height_grid(box, centre, rot, xs, ys, -0.003)
+        exact = _entry_height(box, centre, rot, xs[None, :], ys[:, None], -0.003)
+        hit = np.isfinite(exact)
+        assert np.array_equal(np.isfinite(fast), hit) or (np.isfinite(fast) != hit).mean() < 1e-3  # rim ties only
+        both = hit & np.isfinite(fast)
+        assert both.any() or not hit.any()
+        assert np.abs(fast[both] - exact[both]).max(initial=0.0) < 1e-7  # float32 planes: below 0.1 um
 
 
 def test_optics_has_no_physics_import():

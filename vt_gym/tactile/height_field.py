@@ -13,9 +13,10 @@ For a small relative motion (new -> old gel coordinates ``q0 = D q + e``, D clos
 
 i.e. an in-plane rigid warp (``cv2.warpAffine``, bilinear) of the stored heights Z0 minus a plane; the
 indentation is formed on the stored points first and then warped (see ``depth``). Ignoring the
-tilt's coupling of height into the in-plane shift costs |z| x tilt (< 30 um in contact at the 0.06 rad allowed),
-and the field is rebuilt (exactly) once the link has moved so far that the stored window no longer covers the
-sensing area, or approached by more than the height margin stored above the gel.
+tilt's coupling of height into the in-plane shift costs |z| x tilt: at the 0.06 rad allowed, 30 um for a point
+0.5 mm deep in the gel, 0.12 mm (1.6 px at QVGA) at the deepest points of a connector pressed 2 mm in. The field
+is rebuilt (exactly) once the link has moved so far that the stored window no longer covers the
+sensing area, tilted past FIELD_MAX_TILT_RAD, or approached by more than the height margin stored above the gel.
 
 Heights are stored clamped to [start of the rays inside the gel, ``margin_m`` above it]: "no surface here" and
 "surface far above" are the same thing to the gel, and a bounded field interpolates without NaN/inf.
@@ -36,8 +37,8 @@ RAY_FIELD_BORDER_M = 3e-3
 FIELD_MARGIN_M = 1.5e-3
 # Largest tilt (rad) of the link relative to its pose at build time; beyond it the field is rebuilt exactly.
 # The move is exact to first order except that the tilt couples a point's height z into its in-plane position:
-# |z| x tilt < 30 um (0.4 px at QVGA) for points up to 0.5 mm deep in the gel. A held plug rocks by a few
-# hundredths of a radian within a few frames; a tighter bound rebuilds nearly every frame.
+# |z| x tilt, 30 um (0.4 px at QVGA) for a point 0.5 mm deep in the gel, 0.12 mm for one 2 mm deep. A held plug
+# rocks by a few hundredths of a radian within a few frames; a tighter bound rebuilds nearly every frame.
 FIELD_MAX_TILT_RAD = 6e-2
 
 
@@ -199,21 +200,11 @@ class HeightField:
             abs(lo_y - e1), abs(hi_y - e1)) + e2
         if self.interpolate_heights:
             return True, self._sampled_heights(d, e, i0, i1, j0, j1)
-        n_rows, n_cols = self.heights.shape
-        if plane_top > self._rows_all_below:  # a pressed object: every row (column) reaches below the plane
-            ra, rb = 0, n_rows
-        else:
-            rows = np.flatnonzero(self._row_min < plane_top)
-            if rows.size == 0:
-                return True, None
-            ra, rb = max(0, rows[0] - s), min(n_rows, rows[-1] + 1 + s)
-        if plane_top > self._cols_all_below:
-            ca, cb = 0, n_cols
-        else:
-            cols = np.flatnonzero(self._col_min < plane_top)
-            if cols.size == 0:
-                return True, None
-            ca, cb = max(0, cols[0] - s), min(n_cols, cols[-1] + 1 + s)
+        rows = _reaching(self._row_min, self._rows_all_below, plane_top, s)
+        cols = _reaching(self._col_min, self._cols_all_below, plane_top, s)
+        if rows is None or cols is None:
+            return True, None
+        (ra, rb), (ca, cb) = rows, cols
         # The plane at the stored points is x_term[col] + y_term[row]: the product of (rows x 2) [1, y_term] and
         # (2 x cols) [x_term; 1].
         ones_y, x_ones = self._ones_y[ra:rb], self._x_ones[:, ca:cb]
@@ -288,3 +279,15 @@ class HeightField:
             return None
         r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
         return i0 + int(r0), j0 + int(c0), np.ascontiguousarray(samples[r0:r1, c0:c1])
+
+
+def _reaching(mins: np.ndarray, all_below: float, plane_top: float, margin: int) -> tuple[int, int] | None:
+    """Index range [a, b) of the rows (or columns) whose lowest stored height is below ``plane_top``, widened by
+    ``margin`` (a cell's reach); None if none is. ``all_below`` = max(mins): above it every one is (a pressed
+    object), without a pass over ``mins``."""
+    if plane_top > all_below:
+        return 0, len(mins)
+    idx = np.flatnonzero(mins < plane_top)
+    if idx.size == 0:
+        return None
+    return max(0, int(idx[0]) - margin), min(len(mins), int(idx[-1]) + 1 + margin)

@@ -78,13 +78,15 @@ class DigitOptics:
         # Shading coefficients at every sample: delta_c = sum_l colour_lc * gain * w_l * vig * (n.l - n0.l).
         sx, sy = np.meshgrid(grid.xs_m, grid.ys_m)
         vig_s, lights_s = self._lights(sx, sy)
-        self.vignette_s = vig_s.astype(np.float32)
         # Per LED (leading axis): -l_x, -l_y, l_z and gain x weight x vignetting at every sample.
         self.neg_lx = -np.stack([q[0] for q in lights_s]).astype(np.float32)
         self.neg_ly = -np.stack([q[1] for q in lights_s]).astype(np.float32)
         self.lz = np.stack([q[2] for q in lights_s]).astype(np.float32)
         self.gain = np.stack([cfg.shading_gain * q[3] * vig_s for q in lights_s]).astype(np.float32)
-        self.colors = colors.astype(np.float32)  # (L, 3): LED l's RGB
+        # (L + 1, 3): LED l's RGB, and white for the brightness plane of ``render``
+        self.colors = np.vstack([colors, np.ones((1, 3))]).astype(np.float32)
+        # brightness = levels x (1 - exp(-depth / scale)) x vignetting = expm1(-depth / scale) x this
+        self.bright_gain = (-cfg.indentation_levels * vig_s).astype(np.float32)
 
     def _lights(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, list[tuple[np.ndarray, ...]]]:
         """Vignetting and, per LED, the unit vector to it (lx, ly, lz) and its weight at gel points (x, y, 0)."""
@@ -127,20 +129,23 @@ class DigitOptics:
         inv_n += hy * hy
         inv_n += 1.0
         inv_n = 1.0 / np.sqrt(inv_n)
-        # All LEDs at once, (L, h, w): n.l = (-h_x l_x - h_y l_y - l_z) / N, clipped at 0, minus the flat gel's.
-        lz = self.lz[:, rs, cs]
-        ndotl = self.neg_lx[:, rs, cs] * hx
+        # Planes 0..L-1, all LEDs at once: n.l = (-h_x l_x - h_y l_y - l_z) / N, clipped at 0, minus the flat
+        # gel's, times the LED's gain; plane L: the lumped brightness of the indentation, the same in R, G and B.
+        n_lights = len(self.lz)
+        terms = np.empty((n_lights + 1, h, w), np.float32)
+        lz, ndotl, bright = self.lz[:, rs, cs], terms[:n_lights], terms[n_lights]
+        np.multiply(self.neg_lx[:, rs, cs], hx, out=ndotl)
         ndotl += self.neg_ly[:, rs, cs] * hy
         ndotl -= lz
         ndotl *= inv_n
         np.maximum(ndotl, 0.0, out=ndotl)
         ndotl += lz
         ndotl *= self.gain[:, rs, cs]
-        # Colour change per sample: the LEDs' colours mixed (one small matrix product, already HxWx3-interleaved)
-        # plus the lumped brightness of the indentation.
-        delta = (ndotl.reshape(len(lz), -1).T @ self.colors).reshape(h, w, 3)
-        bright = (cfg.indentation_levels * -np.expm1(-depth / cfg.indentation_scale_m)) * self.vignette_s[rs, cs]
-        delta += bright[..., None]
+        np.multiply(depth, np.float32(-1.0 / cfg.indentation_scale_m), out=bright)
+        np.expm1(bright, out=bright)
+        bright *= self.bright_gain[rs, cs]
+        # Colour change per sample: one small matrix product mixes the planes' colours (HxWx3-interleaved).
+        delta = (terms.reshape(n_lights + 1, -1).T @ self.colors).reshape(h, w, 3)
         window = self._pixel_window(h, w, i0, j0)
         r0, c0, a, b, e, f = window
         delta = self._upsample(delta)[a - r0:b - r0, e - c0:f - c0]
