@@ -195,14 +195,14 @@ def test_signed_form_noise_add_is_the_saturated_sum_for_every_level_and_noise():
     # Frames are built as level - 128 in int8 so that one saturating int8 add is clip(level + noise, 0, 255).
     import cv2
 
-    from vt_gym.tactile.optics import _signed, unsigned
+    from vt_gym.tactile.optics import to_signed, to_unsigned
 
     levels = np.repeat(np.arange(256, dtype=np.uint8), 255).reshape(256, 85, 3)
     noise = np.tile(np.arange(-127, 128, dtype=np.int8), (256, 1)).reshape(256, 85, 3)
-    got = unsigned(cv2.add(_signed(levels), noise))
+    got = to_unsigned(cv2.add(to_signed(levels), noise))
     assert got.dtype == np.uint8
     assert np.array_equal(got, np.clip(levels.astype(int) + noise, 0, 255))
-    assert np.array_equal(unsigned(_signed(levels)), levels)
+    assert np.array_equal(to_unsigned(to_signed(levels)), levels)
 
 
 def test_box_entry_heights_from_slab_planes_match_the_per_point_slab_test():

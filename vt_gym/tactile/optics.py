@@ -31,12 +31,12 @@ SIGNED_OFFSET = 128
 _NOISE_LIMIT = 127
 
 
-def _signed(image: np.ndarray) -> np.ndarray:
+def to_signed(image: np.ndarray) -> np.ndarray:
     """The signed form (int8, level - 128) of a uint8 image, as a new array."""
     return np.bitwise_xor(image, np.uint8(SIGNED_OFFSET)).view(np.int8)
 
 
-def unsigned(signed: np.ndarray) -> np.ndarray:
+def to_unsigned(signed: np.ndarray) -> np.ndarray:
     """The uint8 image of a signed-form one, in place (returns a uint8 view of the same memory)."""
     out = signed.view(np.uint8)
     np.bitwise_xor(out, np.uint8(SIGNED_OFFSET), out=out)
@@ -71,8 +71,8 @@ class DigitOptics:
         background *= vig[..., None]
         self.background = np.clip(np.rint(background), 0, 255).astype(np.uint8)
         self.background.setflags(write=False)
-        # The signed form (level - 128, see NoiseBank) that frames are built in before the noise is added.
-        self.background_signed = _signed(self.background)
+        # The signed form (level - 128, see SIGNED_OFFSET) that frames are built in before the noise is added.
+        self.background_signed = to_signed(self.background)
         self.background_signed.setflags(write=False)
         self._background_f32_signed = self.background.astype(np.float32) - float(SIGNED_OFFSET)
         # Shading coefficients at every sample: delta_c = sum_l colour_lc * gain * w_l * vig * (n.l - n0.l).
@@ -113,7 +113,7 @@ class DigitOptics:
     def render(self, depth: np.ndarray, i0: int, j0: int) -> np.ndarray:
         """The noise-free frame, in the signed form NoiseBank.apply takes, of the smoothed samples ``[i0:, j0:]``.
 
-        Signed form: int8 = uint8 level - 128 (see NoiseBank). Everything is computed on the sample grid except
+        Signed form: int8 = uint8 level - 128 (see SIGNED_OFFSET). Everything is computed on the sample grid except
         the final bilinear upsampling of the colour change and its saturating sum with the exact per-pixel
         background: pixel-size float arrays are 0.85 MB each, and every pass over one is memory-bound.
         """
@@ -146,8 +146,7 @@ class DigitOptics:
         bright *= self.bright_gain[rs, cs]
         # Colour change per sample: one small matrix product mixes the planes' colours (HxWx3-interleaved).
         delta = (terms.reshape(n_lights + 1, -1).T @ self.colors).reshape(h, w, 3)
-        window = self._pixel_window(h, w, i0, j0)
-        r0, c0, a, b, e, f = window
+        r0, c0, a, b, e, f = self._pixel_window(h, w, i0, j0)
         delta = self._upsample(delta)[a - r0:b - r0, e - c0:f - c0]
         # The background around the block, then the block in one pass: float sum, rounded and saturated (to
         # -128..127: the signed form of 0..255), written into the frame.
@@ -229,7 +228,7 @@ class NoiseBank:
     def apply(self, signed_image: np.ndarray) -> np.ndarray:
         """A new uint8 image: the signed-form image (see SIGNED_OFFSET) plus this frame's noise, saturated."""
         if self.std <= 0.0:
-            return unsigned(signed_image.copy())
+            return to_unsigned(signed_image.copy())
         self._frames += 1
         if self.refill_interval and self._frames % self.refill_interval == 0:
             self._fill(self._next_refill)
@@ -238,4 +237,4 @@ class NoiseBank:
         b, rest = divmod(min(int(self.rng.random() * self._choices), self._choices - 1), (self.pad + 1) ** 2)
         dy, dx = divmod(rest, self.pad + 1)
         bank = self._banks[b, dy:dy + self.height, dx:dx + self.width]
-        return unsigned(cv2.add(signed_image, bank))
+        return to_unsigned(cv2.add(signed_image, bank))
