@@ -7,7 +7,7 @@ its own PyBullet client, so an episode depends on its seed alone and not on whic
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -67,6 +67,7 @@ def run_episode(job: EpisodeJob, on_frame: Callable[[np.ndarray], None] | None =
     import gymnasium as gym
 
     import vt_gym  # noqa: F401 - registers the ids in a fresh worker
+    from vt_gym.bunch_env import notify_new_target  # multi-target envs' restart protocol
 
     kwargs = {**job.policy.env_kwargs, **job.env_kwargs}
     t0 = time.perf_counter()
@@ -79,7 +80,7 @@ def run_episode(job: EpisodeJob, on_frame: Callable[[np.ndarray], None] | None =
         t1 = time.perf_counter()
         obs, info = env.reset(seed=job.seed)
         infos, episode_return, strip = [info], 0.0, {}
-        _notify_new_target(policy, info)
+        notify_new_target(policy, info)
         if job.capture_strip and STRIP_SENSOR in obs:
             strip["background"] = obs[STRIP_SENSOR].copy()
         if on_frame is not None and STRIP_SENSOR in obs:
@@ -93,7 +94,7 @@ def run_episode(job: EpisodeJob, on_frame: Callable[[np.ndarray], None] | None =
             first = False
             obs, reward, terminated, truncated, info = env.step(np.asarray(action, dtype=np.float32).reshape(4))
             infos.append(info)
-            _notify_new_target(policy, info)
+            notify_new_target(policy, info)
             if on_frame is not None and STRIP_SENSOR in obs:
                 on_frame(obs[STRIP_SENSOR])
             episode_return += float(reward)
@@ -120,12 +121,6 @@ def run_episode(job: EpisodeJob, on_frame: Callable[[np.ndarray], None] | None =
     finally:
         env.close()
     return EpisodeResult(job.index, record.as_dict(), strip or None, grasp_plans)
-
-
-def _notify_new_target(policy: Any, info: Mapping[str, Any]) -> None:
-    """Multi-target envs (PickGrapeFromBunch-v0) flag a new target in info; a policy with ``restart`` restarts."""
-    if info.get("new_target") and hasattr(policy, "restart"):
-        policy.restart(motion_direction=info.get("motion_direction"))
 
 
 def _capture(strip: dict[str, np.ndarray], policy: Any, log_len: int, frame: np.ndarray, info: dict) -> None:

@@ -35,7 +35,7 @@ class _RigidObject:
     def __init__(self) -> None:
         self.body_id = -1
         self._status = ObjectStatus()
-        self._rest = np.zeros(3)
+        self._rest = (0.0, 0.0, 0.0)  # rest position, plain floats for the per-substep bookkeeping
         self._peak_z = 0.0
         self._released = False  # unplugged or lifted off its support: from now on a drop is possible
         self._was_held = False
@@ -50,9 +50,8 @@ class _RigidObject:
 
     def mark_rest(self) -> None:
         """Take the current pose as the rest pose events are measured from (called after settling)."""
-        self._rest = self.position()
-        self._rest_xyz = tuple(self._rest.tolist())  # plain floats for the per-substep bookkeeping
-        self._peak_z = self._rest_xyz[2]
+        self._rest = self._base_pose(self.body_id)[0]
+        self._peak_z = self._rest[2]
         self._was_held = False
         self._unheld_s = 0.0
         self._status = ObjectStatus()
@@ -76,7 +75,7 @@ class _RigidObject:
         pos = self._base_pose(self.body_id)[0]
         vx, vy, vz = self._base_velocity(self.body_id)[0]
         speed = math.sqrt(vx * vx + vy * vy + vz * vz)
-        offset = math.dist(pos, self._rest_xyz)
+        offset = math.dist(pos, self._rest)
         if not offset <= 2.0 or not speed < MAX_OBJECT_SPEED_M_S:  # also catches NaN
             s.unstable = True
             return pos
@@ -246,7 +245,7 @@ class Connector(_RigidObject):
         pos = self._common_step(grip, dt)
         if self._status.unstable:
             return
-        lift = pos[2] - self._rest_xyz[2]
+        lift = pos[2] - self._rest[2]
         if self._hold_cid is not None:
             if lift > self.params.insertion_depth_m:
                 self.client.removeConstraint(self._hold_cid)
@@ -324,7 +323,7 @@ class _LiftedObject(_RigidObject):
 
     def on_physics_step(self, grip: GripState, dt: float) -> None:
         pos = self._common_step(grip, dt)
-        lift = pos[2] - self._rest_xyz[2]
+        lift = pos[2] - self._rest[2]
         if lift > 0.01:
             self._released = True
         if lift >= self.params.lift_height_m and self._status.extra.get("held", 0.0) > 0:

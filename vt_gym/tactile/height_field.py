@@ -110,6 +110,7 @@ class HeightField:
         self.border_m = float(border_m)  # how far beyond the sensing area the heights were stored
         self.heights = np.ascontiguousarray(heights, dtype=np.float32)
         self._work_buffer: np.ndarray | None = None  # see _work
+        self._ring_px = grid.sub // 2 + 1  # zero ring around a block: how far a cell's box filter reaches past it
         self._row_min = self.heights.min(axis=1) if self.heights.size else np.zeros(0, np.float32)
         self._col_min = self.heights.min(axis=0) if self.heights.size else np.zeros(0, np.float32)
         # Plain floats for the per-frame tests: every row (column) reaches below a plane above these.
@@ -215,8 +216,8 @@ class HeightField:
         # fine points, so the indentation is box-filtered once (s x s points, the cell; a cell centred just outside
         # the block still averages the points inside it), then read at the samples' old positions (bilinear)
         # instead of moving every point.
-        pad = s // 2 + 1
-        ring = self._work(pad)[ra:rb + 2 * pad, ca:cb + 2 * pad]
+        pad = self._ring_px
+        ring = self._work()[ra:rb + 2 * pad, ca:cb + 2 * pad]
         stored = ring[pad:-pad, pad:-pad]
         # plane - Z0 in one pass (GEMM with the stored heights as its added term).
         cv2.gemm(ones_y, x_ones, 1.0, self.heights[ra:rb, ca:cb], -1.0, dst=stored)
@@ -250,10 +251,11 @@ class HeightField:
             samples *= np.float32(1.0 / d22)
         return True, (i0 + r0, j0 + c0, samples)
 
-    def _work(self, pad: int) -> np.ndarray:
-        """The reused float32 buffer of the stored heights' shape plus ``pad`` on each side (see ``depth``)."""
+    def _work(self) -> np.ndarray:
+        """The reused float32 buffer of the stored heights' shape plus the zero ring on each side (see ``depth``)."""
         if self._work_buffer is None:
             h, w = self.heights.shape
+            pad = self._ring_px
             self._work_buffer = np.empty((h + 2 * pad, w + 2 * pad), np.float32)
         return self._work_buffer
 
