@@ -14,11 +14,11 @@ import pybullet
 import pytest
 
 import vt_gym
-from vt_gym.bunch_env import PickFromBunchEnv
+from vt_gym.environment.bunch_task import PickFromBunchTask
 from vt_gym.grasping.sampler import AntipodalSphereSampler
 from vt_gym.sim.bunch import NEIGHBOUR_UPDATE_STEPS, GrapeBunch
+from vt_gym.sim.client import PhysicsConfig, make_client
 from vt_gym.sim.kinematics import PANDA_Q_HIGH, PANDA_Q_LOW
-from vt_gym.sim.world import PhysicsConfig, make_client
 from vt_gym.tasks import PipelineSpec, load_task
 
 ENV_ID = "vt_gym/PickGrapeFromBunch-v0"
@@ -28,8 +28,15 @@ NEIGHBOUR_STEPS = NEIGHBOUR_UPDATE_STEPS  # physics steps after which every neig
 
 @pytest.fixture
 def reset_env():
+    """The env after its reset and the scripted approach to the first berry's pre-grasp (the first subtask)."""
     env = gym.make(ENV_ID)
-    env.reset(seed=0)
+    _, info = env.reset(seed=0)
+    assert info["phase"] == "approach" and info["subtasks"][0]["outcome"] == "pending"
+    while info["phase"] == "approach":
+        _, _, terminated, _, info = env.step(np.ones(4, dtype=np.float32))  # overridden by the approach
+        assert info["action_overridden"] or info["phase"] == "manipulate"
+        assert not terminated
+    assert [e["name"] for e in info["events"]] == ["subtask_start"] and info["subtasks"][0]["outcome"] == "running"
     yield env
     env.close()
 
@@ -41,11 +48,11 @@ def _spawned_bunch(seed: int, **kwargs) -> tuple[GrapeBunch, object]:
     return bunch, client
 
 
-def test_registered_with_its_own_env_class():
+def test_registered_with_the_bunch_task():
     assert ENV_ID in vt_gym.ENV_IDS
     env = gym.make(ENV_ID)
     try:
-        assert isinstance(env.unwrapped, PickFromBunchEnv)
+        assert isinstance(env.unwrapped.task, PickFromBunchTask)
         assert env.action_space.shape == (4,)
         assert {"tactile_left", "tactile_right", "gripper_width", "ee_position"} <= set(env.observation_space.spaces)
     finally:
@@ -90,32 +97,33 @@ def _no_grip():
 
 def test_pipeline_grasps_respect_the_cone_and_clear_the_neighbours(reset_env):
     env = reset_env.unwrapped
-    plan = env.plans[-1]
-    cone = env.pipeline.cone_half_angle_deg
+    task, scene = env.task, env.scene
+    plan = task.plans[-1]
+    cone = task.pipeline.cone_half_angle_deg
     assert plan.chosen is not None and len(plan.grasps) >= 3
     assert len(plan.target_points) > 100 and len(plan.obstacle_points) > 100  # the ROI holds neighbours too
     for g in plan.grasps:
         assert g.angle_to_deg(plan.reference_approach) <= cone + 1e-6
         assert abs(float(g.approach @ g.closing_axis)) < 1e-9
-        assert g.clearance_m >= env.pipeline.grasp_min_clearance_m
+        assert g.clearance_m >= task.pipeline.grasp_min_clearance_m
     # Best first; the chosen one is the best the arm reaches (every better one was rejected as unreachable).
     assert all(a.score >= b.score for a, b in zip(plan.grasps, plan.grasps[1:]))
     assert plan.grasps.index(plan.chosen) == plan.rejected_unreachable
     # The fitted grasp centre is on the real berry (FEM centroid) within 1.5 mm.
-    assert np.linalg.norm(plan.chosen.center_m - env.bunch.target.grasp_point()) < 0.0015
+    assert np.linalg.norm(plan.chosen.center_m - task.bunch.target.grasp_point()) < 0.0015
     # Independent of the point cloud: the chosen fingers keep clear of every neighbour's true FEM nodes ...
-    neighbours = [b for i, b in enumerate(env.bunch.berries) if i != env.bunch.target_index]
+    neighbours = [b for i, b in enumerate(task.bunch.berries) if i != task.bunch.target_index]
     nodes = np.concatenate([b.nodes_m() for b in neighbours])
     g = plan.chosen
     assert AntipodalSphereSampler._clearance(g.center_m, g.approach, g.closing_axis, g.opening_m, nodes) > 0.0
     # ... and after the simulated approach the hand is at the pre-grasp, within the Panda's joint limits,
     # touching nothing: no contact with any berry, the target not yet squeezed.
-    robot = env.robot
+    robot = scene.robot
     assert np.linalg.norm(robot.ee_position_m() - g.center_m) < 0.001
-    q = np.array([s[0] for s in env.client.getJointStates(robot.body_id, robot.arm_joints)])
+    q = np.array([s[0] for s in scene.client.getJointStates(robot.body_id, robot.arm_joints)])
     assert np.all(q >= PANDA_Q_LOW) and np.all(q <= PANDA_Q_HIGH)
-    for body in env.bunch.soft_body_ids() + env.bunch.back_ids:
-        assert not env.client.getContactPoints(bodyA=robot.body_id, bodyB=body)
+    for body in task.bunch.soft_body_ids() + task.bunch.back_ids:
+        assert not scene.client.getContactPoints(bodyA=robot.body_id, bodyB=body)
     (left, _), (right, _) = robot.gel_poses()
     closing = (right - left) / np.linalg.norm(right - left)
     assert abs(float(closing @ g.closing_axis)) > math.cos(math.radians(2.0))
@@ -124,7 +132,7 @@ def test_pipeline_grasps_respect_the_cone_and_clear_the_neighbours(reset_env):
 def test_grasp_plot_is_written(reset_env, tmp_path):
     from vt_gym.evaluation.plots import grasp_plan_plot
 
-    path = grasp_plan_plot(reset_env.unwrapped.plans[-1].as_dict(), tmp_path / "grasps.png")
+    path = grasp_plan_plot(reset_env.unwrapped.task.plans[-1].as_dict(), tmp_path / "grasps.png")
     assert path.stat().st_size > 10_000
 
 
@@ -153,7 +161,7 @@ def test_bad_parameters_give_clear_errors():
     with pytest.raises(TypeError, match="unknown parameter"):
         gym.make(ENV_ID, camera_resolution=3)
     with pytest.raises(ValueError, match="pick_from_bunch"):
-        PickFromBunchEnv("detach_black_grape")
+        PickFromBunchTask(load_task("detach_black_grape"))
     # Pipeline parameters belong to the bunch task only.
     with pytest.raises(TypeError, match="unknown parameter"):
         load_task("detach_black_grape").with_overrides(roi_radius_m=0.05)
@@ -169,8 +177,9 @@ def test_seeded_episode_picks_three_berries_without_damage():
     r = result.record
     assert r["success"], r
     assert not r["damaged"] and not r["unstable"] and not r["dropped"], r
-    targets = r["targets"]
+    targets = r["subtasks"]
     assert len(targets) == 3 and len({t["berry"] for t in targets}) == 3
+    assert all(t["outcome"] == "success" for t in targets)
     for t in targets:
         assert t["slips"] >= 1  # a berry softer than the gel needs at least one tightening to come off
         assert 5.0 < t["compression_pct"] < 35.0
@@ -180,7 +189,7 @@ def test_seeded_episode_picks_three_berries_without_damage():
 
 
 def test_controller_restart_for_a_new_berry_keeps_calibration_and_counts():
-    """PaperController.restart: state 1 again, tau_n kept, the finished berry archived, the new pull used."""
+    """PaperController.restart: the first subtask starts afresh; a later one at state 1 with tau_n kept."""
     from vt_gym.policies import ControllerState, PaperController
 
     rng = np.random.default_rng(0)
@@ -193,21 +202,21 @@ def test_controller_restart_for_a_new_berry_keeps_calibration_and_counts():
                   for k in ("tactile_left", "tactile_right")}
         return {**frames, "gripper_width": np.array([0.03]), "ee_position": np.zeros(3)}
 
-    ctl.restart(motion_direction=(0.0, -1.0, 0.0))  # before calibration: only the pull changes, nothing archived
-    assert ctl.targets == [] and ctl.state is ControllerState.CALIBRATE_NOISE
+    for _ in range(4):  # frames before the first subtask (the bunch's approach) are forgotten at its start
+        ctl.act(obs())
+    ctl.restart(motion_direction=(0.0, -1.0, 0.0))  # the first subtask: afresh, with its pull
+    assert ctl.state is ControllerState.CALIBRATE_NOISE and ctl.step_index == 0 and ctl.tau_n is None
+    np.testing.assert_allclose(ctl.motion_direction, (0.0, -1.0, 0.0))
     while ctl.state is not ControllerState.CLOSE:
         ctl.act(obs())
     tau_n = ctl.tau_n
     ctl.k_s, ctl.slip_count = 4.0, 2  # as after two slips on the first berry
     ctl.restart(motion_direction=(1.0, 0.0, 0.0))
     assert ctl.state is ControllerState.REFERENCE and ctl.tau_n == tau_n and ctl.k_s == 1.0
-    assert ctl.targets == [{"slips": 2, "touch_width_m": None, "touch_time_s": None,
-                            "reference_offset_s": pytest.approx(5 * 1 / 60 + 3 * 1 / 60, abs=1e-9)}]
     np.testing.assert_allclose(ctl.motion_direction, (1.0, 0.0, 0.0))
     for _ in range(3):
         ctl.act(obs())
     assert ctl.state is ControllerState.CLOSE and ctl.slip_count == 2
-    assert ctl.current_target()["slips"] == 0 and ctl.current_target()["reference_offset_s"] == 0.0
 
 
 def test_damage_of_a_neighbour_is_recorded_and_named():
@@ -256,7 +265,7 @@ def test_a_plug_in_grasp_sampler_replaces_the_default():
     env = gym.make(ENV_ID, grasp_sampler=sampler)
     try:
         env.reset(seed=0)
-        assert env.unwrapped.sampler is sampler and sampler.calls >= 1
+        assert env.unwrapped.task.sampler is sampler and sampler.calls >= 1
     finally:
         env.close()
     with pytest.raises(TypeError, match="grasp_sampler must have a sample"):

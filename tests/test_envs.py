@@ -161,12 +161,13 @@ def test_every_physical_parameter_can_be_overridden():
         **SMALL_TACTILE,
     )
     try:
-        task = env.unwrapped.task
+        task = env.unwrapped.task.spec
         assert task.object_params["mass_kg"] == 0.07
         assert task.robot.gel_contact_stiffness_n_m == 6000.0
         assert task.tactile["noise_std"] == 5.0
         env.reset(seed=0)
-        assert env.unwrapped.client.getDynamicsInfo(env.unwrapped.object.body_id, -1)[0] == pytest.approx(0.07)
+        scene = env.unwrapped.scene
+        assert scene.client.getDynamicsInfo(scene.object.body_id, -1)[0] == pytest.approx(0.07)
     finally:
         env.close()
 
@@ -180,12 +181,12 @@ def test_whole_numbers_given_as_floats_are_taken_as_integers():
     """TOML, JSON and a CLI --set may hand over 15.0 for 15."""
     env = gym.make("vt_gym/LiftEgg-v0", substeps=2.0, solver_iterations=15.0, tactile_enabled=False)
     try:
-        physics = env.unwrapped.task.physics
+        physics = env.unwrapped.task.spec.physics
         assert (physics.substeps, physics.solver_iterations) == (2, 15)
         assert isinstance(physics.substeps, int) and isinstance(physics.solver_iterations, int)
         env.reset(seed=0)
         env.step(env.action_space.sample())
-        assert env.unwrapped.client.getPhysicsEngineParameters()["numSolverIterations"] == 15
+        assert env.unwrapped.scene.client.getPhysicsEngineParameters()["numSolverIterations"] == 15
     finally:
         env.close()
 
@@ -224,7 +225,7 @@ def test_unstable_simulation_ends_episode_with_flag():
         env.reset(seed=0)
         u = env.unwrapped
         # What a blown-up solver leaves behind: a NaN pose.
-        u.client.resetBasePositionAndOrientation(u.object.body_id, [float("nan")] * 3, [0, 0, 0, 1])
+        u.scene.client.resetBasePositionAndOrientation(u.scene.object.body_id, [float("nan")] * 3, [0, 0, 0, 1])
         obs, reward, terminated, truncated, info = env.step(np.zeros(4, dtype=np.float32))
         assert terminated and info["unstable"]
         assert np.isfinite(reward)

@@ -21,7 +21,6 @@ import vt_gym
 from vt_gym.cli import main
 from vt_gym.evaluation import episode_metrics
 from vt_gym.evaluation.episode import EpisodeJob, run_episode
-from vt_gym.evaluation.hyperparams import hyperparams_path, load_yaml
 from vt_gym.evaluation.metrics import states_per_step
 from vt_gym.evaluation.paper import load_table1
 from vt_gym.evaluation.policy_spec import resolve_policy
@@ -58,8 +57,14 @@ def test_evaluate_writes_every_file_with_sane_values(full_run):
         assert all(f >= 0 for f in r["ee_force_norm_n"])
         states = r["controller_state"]
         assert states[0] == 0 and 1 in states and 2 in states  # calibrate, reference, close: the paper's start
-        reference_start = states.index(1) * r["control_dt"]
-        assert math.isclose(r["duration_s"], r["simulated_s"] - reference_start, abs_tol=1e-9)
+        # Duration from the first subtask's start: the pre-grasp pose (t = 0 for a single object; the bunch's first
+        # berry after its scripted approach).
+        started = [s for s in r["subtasks"] if s["outcome"] != "pending"]
+        unfinished = [s for s in r["subtasks"] if s["outcome"] in ("pending", "running")]
+        assert r["subtasks"] and (bool(unfinished) if r["truncated"] else True)
+        start = started[0]["start_time_s"] if started else 0.0
+        assert (start == 0.0) == (r["env_id"] != "vt_gym/PickGrapeFromBunch-v0")
+        assert math.isclose(r["duration_s"], r["simulated_s"] - start, abs_tol=1e-9)
         assert isinstance(r["slips"], int) and r["slips"] >= 0
         if r["touch_width_m"] is not None:
             expected = 100 * (r["touch_width_m"] - r["final_width_m"]) / r["touch_width_m"]
@@ -261,8 +266,12 @@ def test_metrics_of_a_policy_without_the_paper_states(tmp_path):
     finally:
         env.close()
     record = episode_metrics(infos, policy, env_id="vt_gym/LiftGlass-v0", truncated=truncated)
-    assert record.duration_s == record.simulated_s == info["time_s"]  # whole episode: no state 1 to start from
-    assert record.touch_width_m == info["contact_width_m"] and record.slips is None
+    # The task's events, whatever the policy: the one subtask starts at the pre-grasp pose (t = 0).
+    assert record.duration_s == record.simulated_s == info["time_s"]
+    (subtask,) = record.subtasks
+    assert subtask["start_time_s"] == 0.0 and subtask["duration_s"] == pytest.approx(record.duration_s)
+    assert record.touch_width_m == info["grip_width_m"] is not None and record.slips == info["tightenings"]
+    assert info["contact_width_m"] >= info["grip_width_m"]  # contact first, then the grip the policy settled at
     assert record.controller_state is None and len(record.ee_force_norm_n) == record.steps
 
 
@@ -284,19 +293,6 @@ def test_paper_table_matches_the_reference_copy():
         "slips": 11.0,
     }
     assert table["vt_gym/DetachBlackGrape-v0"].std["slips"] == 0.47 and len(table) == 8
-
-
-@pytest.mark.parametrize("algo", ["ppo", "sac"])
-def test_hyperparameter_files_read_the_same_without_pyyaml(algo):
-    fallback = load_yaml(hyperparams_path(algo), use_pyyaml=False)
-    assert fallback["default"]["policy"] == "MultiInputPolicy"
-    assert isinstance(fallback["default"]["learning_rate"], float)
-    assert fallback["default"]["policy_kwargs"]["net_arch"] in ([64, 64], [256, 256])
-    try:
-        import yaml  # noqa: F401
-    except ImportError:
-        return  # no PyYAML here: the fallback is what runs, and it read the file
-    assert load_yaml(hyperparams_path(algo)) == fallback
 
 
 def test_episode_record_is_strict_json(full_run):

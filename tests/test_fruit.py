@@ -15,10 +15,10 @@ import pybullet
 import pytest
 from pybullet_utils.bullet_client import BulletClient
 
+from vt_gym.sim.client import PhysicsConfig, build_world
 from vt_gym.sim.fruit import VARIETIES, SoftFruit
 from vt_gym.sim.objects_base import GripState
 from vt_gym.sim.tetmesh import SHIPPED_MESHES, check_mesh, ellipsoid_mesh, read_vtk, signed_volumes_m3, write_vtk
-from vt_gym.sim.world import PhysicsConfig, build_world
 
 if sys.version_info >= (3, 11):
     import tomllib

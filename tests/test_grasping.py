@@ -93,8 +93,8 @@ def test_hand_orientation_closes_the_gels_along_the_grasp_axis():
     """hand_orientations: hand +z along the approach, the DIGIT gels (left to right) along the closing axis."""
     from vt_gym.grasping.pipeline import hand_orientations, matrix_to_quaternion
     from vt_gym.grasping.sampler import Grasp
+    from vt_gym.sim.client import PhysicsConfig, make_client
     from vt_gym.sim.robot import PandaDigit, RobotParams
-    from vt_gym.sim.world import PhysicsConfig, make_client
 
     rot = np.array(pybullet.getMatrixFromQuaternion([0.1, -0.3, 0.5, 0.8] / np.linalg.norm([0.1, -0.3, 0.5, 0.8])))
     q = matrix_to_quaternion(rot.reshape(3, 3))

@@ -43,6 +43,12 @@ def test_baseline_succeeds_without_damage(env_id):
     visited = {state for _, _, state in policy.state_log}
     assert {ControllerState.CLOSE, ControllerState.REFERENCE_HOLD, ControllerState.MANIPULATE} <= visited
     assert policy.touch_width_m is not None and 0 < policy.touch_width_m < 0.08
+    # The task's policy-agnostic events measure what the controller did: its grip is the controller's tactile touch
+    # (it stops the gripper there) and every slip it detected was followed by one tightening.
+    (subtask,) = info["subtasks"]
+    assert subtask["outcome"] == "success"
+    assert subtask["grip_width_m"] == pytest.approx(policy.touch_width_m, abs=1e-9)
+    assert subtask["tightenings"] == policy.slip_count
 
 
 @pytest.mark.slow

@@ -14,9 +14,11 @@ import pybullet
 import pytest
 from pybullet_utils.bullet_client import BulletClient
 
+from vt_gym.bench.tactile_bench import icosphere
 from vt_gym.tactile import DigitConfig, DigitSensor, TactileFrame
-from vt_gym.tactile.bench import icosphere
-from vt_gym.tactile.geometry import _BOX, _box_entry_height_grid, _dilate, _entry_height, _second_difference, _Shape
+from vt_gym.tactile.depth.primitives import BOX, Shape, box_entry_height_grid, entry_height
+from vt_gym.tactile.depth.ray_sources import dilate
+from vt_gym.tactile.depth.shape_sources import second_difference
 
 PX_M = 0.024 / 320  # default pixel pitch at 320x240 (0.075 mm)
 
@@ -217,10 +219,10 @@ def test_box_entry_heights_from_slab_planes_match_the_per_point_slab_test():
                         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
         half = rng.uniform(0.001, 0.008, 3)
-        box = _Shape(_BOX, half, 0.0, np.zeros(3), np.eye(3))
+        box = Shape(BOX, half, 0.0, np.zeros(3), np.eye(3))
         centre = np.array([*rng.uniform(-0.006, 0.006, 2), rng.uniform(-0.004, 0.006)])
-        fast = _box_entry_height_grid(box, centre, rot, xs, ys, -0.003)
-        exact = _entry_height(box, centre, rot, xs[None, :], ys[:, None], -0.003)
+        fast = box_entry_height_grid(box, centre, rot, xs, ys, -0.003)
+        exact = entry_height(box, centre, rot, xs[None, :], ys[:, None], -0.003)
         hit = np.isfinite(exact)
         assert np.array_equal(np.isfinite(fast), hit) or (np.isfinite(fast) != hit).mean() < 1e-3  # rim ties only
         both = hit & np.isfinite(fast)
@@ -440,7 +442,7 @@ def test_mesh_sphere_matches_primitive_sphere(client):
     gel = Gel(client)
     radius = 0.008
     prim = sphere(client, radius)
-    from vt_gym.tactile.bench import icosphere
+    from vt_gym.bench.tactile_bench import icosphere
 
     v, f = icosphere(4)
     shape = client.createCollisionShape(pybullet.GEOM_MESH, vertices=(v * radius).tolist(),
@@ -488,7 +490,7 @@ def test_convex_mesh_hull_matches_primitives(client):
         client.resetBasePositionAndOrientation(body, [0, 0, 1.0], [0, 0, 0, 1])
     assert frames[0].bodies == (hull_box,)
     assert np.abs(frames[0].depth - frames[1].depth).max() < 1e-6
-    from vt_gym.tactile.bench import icosphere
+    from vt_gym.bench.tactile_bench import icosphere
 
     v, _ = icosphere(3)
     radius = 0.008
@@ -506,11 +508,11 @@ def test_convex_mesh_hull_matches_primitives(client):
 
 
 def test_convex_hull_of_random_points():
-    from vt_gym.tactile.geometry import _convex_hull
+    from vt_gym.tactile.depth.hulls import convex_hull
 
     rng = np.random.default_rng(0)
     pts = rng.normal(size=(300, 3)) * [0.01, 0.02, 0.005]
-    verts, faces = _convex_hull(pts)
+    verts, faces = convex_hull(pts)
     tri = verts[faces]
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     n /= np.linalg.norm(n, axis=1, keepdims=True)
@@ -519,7 +521,7 @@ def test_convex_hull_of_random_points():
     volume = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6
     assert volume > 0
     assert len(faces) == 2 * len(verts) - 4  # a closed triangulated sphere (Euler)
-    assert _convex_hull(np.c_[pts[:, :2], np.zeros(len(pts))]) is None  # flat: no hull, rays instead
+    assert convex_hull(np.c_[pts[:, :2], np.zeros(len(pts))]) is None  # flat: no hull, rays instead
 
 
 # ---------------------------------------------------------------------------------------------------- soft bodies
@@ -685,7 +687,7 @@ def _grid_depth(geometry, patch) -> np.ndarray:
 
 @pytest.mark.parametrize("kind", ["ridges", "hull", "mesh", "box"])
 def test_height_field_reuse_matches_a_fresh_measurement(client, kind):
-    """A rigid body that moved a little is measured from its stored height field (vt_gym.tactile.height_field).
+    """A rigid body that moved a little is measured from its stored height field (vt_gym.tactile.depth.height_field).
 
     Against a fresh exact measurement at the new pose (moved up to 0.8 mm, tilted up to 0.02 rad): within 5 um
     on smooth surfaces of primitive/hull fields (fine points), 15 um on the mesh (its ray field holds one point
@@ -720,7 +722,7 @@ def test_height_field_reuse_matches_a_fresh_measurement(client, kind):
         fresh = _grid_depth(geometry, geometry.compute())
         assert fresh.max() > 2e-4
         error = np.abs(moved - fresh)
-        edge = _dilate(_second_difference(fresh) > 4e-5)
+        edge = dilate(second_difference(fresh) > 4e-5)
         assert error[~edge].max() < (1.5e-5 if kind == "mesh" else 5e-6)
         assert error[edge].max(initial=0.0) < 0.2 * fresh.max()
     gel.place(body, [0.0, 0.0, z0])

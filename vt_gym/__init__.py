@@ -3,7 +3,7 @@
 ``import vt_gym`` registers the env ids listed in ``ENV_IDS`` (one per task spec in envs/).
 """
 
-from vt_gym.registration import register_all
+from vt_gym.environment.registration import register_all
 
 __version__ = "0.1.0"
 

@@ -36,7 +36,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                 )
         print(format_env_bench(rows))
     else:
-        from vt_gym.tactile.bench import format_bench, run_tactile_bench
+        from vt_gym.bench.tactile_bench import format_bench, run_tactile_bench
 
         print(format_bench(run_tactile_bench(seconds=args.seconds)))
     return 0

@@ -1,22 +1,25 @@
 """Task specs: one TOML file per registered env id in envs/, loaded into frozen dataclasses.
 
 The spec file is the single source of truth for every physical parameter of a task. ``gym.make(id, **kwargs)``
-overrides any of them by a flat name (see ``override_names``); an unknown name raises an error that lists them.
+overrides any of them by a flat name (see ``override_names``); an unknown name raises an error that lists them, a
+bad value one that names it and what is allowed (every group declares its ranges with vt_gym.params).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from vt_gym.assets import data_root
-from vt_gym.params import build_dataclass, check_range
+from vt_gym.params import REQUIRED, Params, boolean, build_dataclass, choice, integer, number, text, vector
+from vt_gym.sim.client import PhysicsConfig
 from vt_gym.sim.robot import RobotParams
-from vt_gym.sim.world import PhysicsConfig
+
+if TYPE_CHECKING:
+    from vt_gym.tactile.config import TactileSpec
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -28,43 +31,39 @@ CONTROL_RATE_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
-class MotionSpec:
-    """The manipulation motion of state 4 of the paper's algorithm: direction (world, unit), speed."""
+class MotionSpec(Params, prefix="motion_"):
+    """The manipulation motion of state 4 of the paper's algorithm: direction (world, unit), speed.
 
-    direction: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    speed_m_s: float = 0.005
-    reverse_on_slip: bool = True
+    speed_m_s up to 0.1 m/s, the arm's default end-effector speed limit (RobotParams.max_ee_speed_m_s).
+    """
 
-    def __post_init__(self) -> None:
-        d = tuple(float(v) for v in self.direction)
-        norm = math.sqrt(sum(v * v for v in d))
-        if len(d) != 3 or not math.isfinite(norm) or norm < 1e-9:
-            raise ValueError(f"motion_direction must be a non-zero 3-vector, got {self.direction!r}")
-        object.__setattr__(self, "direction", tuple(v / norm for v in d))
-        check_range("motion_speed_m_s", self.speed_m_s, 0.0, 0.1, low_open=True)
+    direction: tuple[float, float, float] = vector((0.0, 0.0, 1.0), 3, unit=True)
+    speed_m_s: float = number(0.005, 0.0, 0.1, low_open=True)
+    reverse_on_slip: bool = boolean(True, flat_name="reverse_on_slip")
 
 
 @dataclass(frozen=True)
-class GraspSpec:
+class GraspSpec(Params):
     """Pre-grasp pose where each episode starts.
 
-    pregrasp_width_m: gripper opening (gel to gel).
+    pregrasp_width_m: gripper opening (gel to gel), at most the Franka Hand's 80 mm stroke (datasheet).
     pregrasp_jitter_m: each reset offsets the hand from the object's grasp point by a uniform draw in
         [-jitter, jitter] along world x and z (not along the closing axis y) from the env's np_random, the
         run-to-run variation of a real pre-grasp pose
         (the paper repeats each task 3 times from a pre-grasping pose; 1 mm is a careful placement).
     """
 
-    pregrasp_width_m: float = 0.03
-    pregrasp_jitter_m: float = 0.001
+    pregrasp_width_m: float = number(0.03, 0.001, 0.08)
+    pregrasp_jitter_m: float = number(0.001, 0.0, 0.005)
 
-    def __post_init__(self) -> None:
-        check_range("pregrasp_width_m", self.pregrasp_width_m, 0.001, 0.08)
-        check_range("pregrasp_jitter_m", self.pregrasp_jitter_m, 0.0, 0.005)
+
+def _reward_weight(default: float) -> Any:
+    """A reward term's weight: its sign is fixed by the reward formula, so it is non-negative; 1e6 is a generous cap."""
+    return number(default, 0.0, 1e6)
 
 
 @dataclass(frozen=True)
-class RewardSpec:
+class RewardSpec(Params, prefix="reward_"):
     """Reward for learned policies (the rule-based baseline ignores it).
 
     Per step: progress_gain_per_m * object displacement along the motion direction this step, minus
@@ -73,16 +72,16 @@ class RewardSpec:
     contact, so a policy that squeezes harder than it needs to pays for it.
     """
 
-    progress_gain_per_m: float = 100.0
-    time_penalty_per_s: float = 0.1
-    success_bonus: float = 10.0
-    damage_penalty: float = 10.0
-    drop_penalty: float = 5.0
-    compression_penalty_per_pct: float = 0.05
+    progress_gain_per_m: float = _reward_weight(100.0)
+    time_penalty_per_s: float = _reward_weight(0.1)
+    success_bonus: float = _reward_weight(10.0)
+    damage_penalty: float = _reward_weight(10.0)
+    drop_penalty: float = _reward_weight(5.0)
+    compression_penalty_per_pct: float = _reward_weight(0.05)
 
 
 @dataclass(frozen=True)
-class PipelineSpec:
+class PipelineSpec(Params):
     """The grasping pipeline of the paper's Sec. III-C (kind "pick_from_bunch"): camera, region of interest, sampler.
 
     camera_distance_m, camera_elevation_deg, camera_azimuth_deg: a fixed RGB-D camera looking at the bunch from this
@@ -100,66 +99,64 @@ class PipelineSpec:
         straight line at this speed (simulated), so a pre-grasp is reached through free space.
     """
 
-    camera_distance_m: float = 0.35
-    camera_elevation_deg: float = 30.0
-    camera_azimuth_deg: float = 35.0
-    camera_fov_deg: float = 40.0
-    camera_width: int = 320
-    camera_height: int = 240
-    roi_radius_m: float = 0.04
-    cone_half_angle_deg: float = 20.0
-    grasp_candidates: int = 128
-    grasp_clearance_m: float = 0.004
-    grasp_min_clearance_m: float = 0.003
-    grasp_clearance_cap_m: float = 0.02
-    retreat_distance_m: float = 0.06
-    approach_speed_m_s: float = 0.05
+    camera_distance_m: float = number(0.35, 0.1, 2.0)
+    camera_elevation_deg: float = number(30.0, -60.0, 80.0)
+    camera_azimuth_deg: float = number(35.0, -90.0, 90.0)
+    camera_fov_deg: float = number(40.0, 10.0, 120.0)
+    camera_width: int = integer(320, 32, 2048)
+    camera_height: int = integer(240, 32, 2048)
+    roi_radius_m: float = number(0.04, 0.01, 0.2)
+    cone_half_angle_deg: float = number(20.0, 0.0, 90.0, low_open=True)
+    grasp_candidates: int = integer(128, 1, 10000)
+    grasp_clearance_m: float = number(0.004, 0.0, 0.02)
+    grasp_min_clearance_m: float = number(0.003, 0.0, 0.02)
+    grasp_clearance_cap_m: float = number(0.02, 0.0, 0.05)
+    retreat_distance_m: float = number(0.06, 0.02, 0.2)
+    approach_speed_m_s: float = number(0.05, 0.001, 0.1)
 
-    def __post_init__(self) -> None:
-        check_range("camera_distance_m", self.camera_distance_m, 0.1, 2.0)
-        check_range("camera_elevation_deg", self.camera_elevation_deg, -60.0, 80.0)
-        check_range("camera_azimuth_deg", self.camera_azimuth_deg, -90.0, 90.0)
-        check_range("camera_fov_deg", self.camera_fov_deg, 10.0, 120.0)
-        for name in ("camera_width", "camera_height"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or int(value) != value or not 32 <= value <= 2048:
-                raise ValueError(f"{name} must be an integer in [32, 2048] px, got {value!r}")
-        check_range("roi_radius_m", self.roi_radius_m, 0.01, 0.2)
-        check_range("cone_half_angle_deg", self.cone_half_angle_deg, 0.0, 90.0, low_open=True)
-        if isinstance(self.grasp_candidates, bool) or int(self.grasp_candidates) != self.grasp_candidates \
-                or not 1 <= self.grasp_candidates <= 10000:
-            raise ValueError(f"grasp_candidates must be an integer in [1, 10000], got {self.grasp_candidates!r}")
-        check_range("grasp_clearance_m", self.grasp_clearance_m, 0.0, 0.02)
-        check_range("grasp_min_clearance_m", self.grasp_min_clearance_m, 0.0, 0.02)
-        check_range("grasp_clearance_cap_m", self.grasp_clearance_cap_m, 0.0, 0.05)
-        check_range("retreat_distance_m", self.retreat_distance_m, 0.02, 0.2)
-        check_range("approach_speed_m_s", self.approach_speed_m_s, 0.001, 0.1)
+
+# The parameter groups a gym.make kwarg can name, by group name (the object and tactile groups follow from the spec).
+GROUPS: dict[str, type[Params]] = {
+    "physics": PhysicsConfig, "motion": MotionSpec, "grasp": GraspSpec, "reward": RewardSpec, "robot": RobotParams,
+}
 
 
 @dataclass(frozen=True)
-class TaskSpec:
-    id: str
-    kind: str
-    description: str
-    max_episode_steps: int
+class TaskSpec(Params):
+    """One task: its groups of parameters, the object's (validated by the object class) and the DIGITs'.
+
+    ``tactile`` holds the ``[tactile]`` table as given, normalised; ``tactile_spec`` is its validated form.
+    max_episode_steps: at most 10^7 (46 h at 60 Hz).
+    """
+
+    id: str = text(REQUIRED)
+    kind: str = choice(REQUIRED, KINDS)
+    description: str = text(REQUIRED)
+    max_episode_steps: int = integer(REQUIRED, 1, 10**7)
     physics: PhysicsConfig
     motion: MotionSpec
     grasp: GraspSpec
     reward: RewardSpec
     robot: RobotParams
-    object_type: str
+    object_type: str = text(REQUIRED)
     object_params: dict[str, Any]
     tactile: dict[str, Any] = field(default_factory=dict)
-    source: str = ""
+    source: str = text("")
     pipeline: PipelineSpec | None = None  # only for kind "pick_from_bunch"
+    tactile_spec: TactileSpec = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if self.kind not in KINDS:
-            raise ValueError(f"kind must be one of {KINDS}, got {self.kind!r}")
+        super().__post_init__()
         if self.object_type not in object_types():
             raise ValueError(f"object type must be one of {sorted(object_types())}, got {self.object_type!r}")
         if (self.kind == "pick_from_bunch") != (self.pipeline is not None):
             raise ValueError("a [pipeline] table is required for kind 'pick_from_bunch' and allowed only there")
+        from vt_gym.tactile.config import TactileSpec  # the DIGIT code only where a task is built
+
+        tactile = TactileSpec.create(**self.tactile)
+        object.__setattr__(self, "tactile_spec", tactile)
+        object.__setattr__(self, "tactile", {name: tactile.value(name) for name in self.tactile})
+        self.make_object()  # validates the object's parameters now, not at the first reset
 
     # Attributes the rule-based controller reads (env.unwrapped.task.*).
     @property
@@ -182,59 +179,37 @@ class TaskSpec:
         return object_types()[self.object_type](**self.object_params)
 
     def with_overrides(self, **overrides: Any) -> TaskSpec:
-        """A copy with parameters replaced by their flat names; raises on an unknown name."""
+        """A copy with parameters replaced by their flat names; every group, the object's and the DIGITs' included,
+        is validated here (gym.make time). Raises TypeError on an unknown name, ValueError on a bad value."""
         if not overrides:
             return self
-        groups: dict[str, dict[str, Any]] = {
-            "physics": {},
-            "motion": {},
-            "grasp": {},
-            "reward": {},
-            "robot": {},
-            "object": {},
-            "tactile": {},
-            "pipeline": {},
-        }
         names = self.override_names()
+        changes: dict[str, dict[str, Any]] = {group: {} for group in (*GROUPS, "pipeline", "object", "tactile")}
         for key, value in overrides.items():
             if key not in names:
                 raise TypeError(f"unknown parameter {key!r} for {self.id}; allowed: {sorted(names)}")
             group, field_name = names[key]
-            groups[group][field_name] = value
-        spec = dataclasses.replace(
-            self,
-            physics=dataclasses.replace(self.physics, **groups["physics"]),
-            motion=dataclasses.replace(self.motion, **groups["motion"]),
-            grasp=dataclasses.replace(self.grasp, **groups["grasp"]),
-            reward=dataclasses.replace(self.reward, **groups["reward"]),
-            robot=dataclasses.replace(self.robot, **groups["robot"]),
-            object_params={**self.object_params, **groups["object"]},
-            tactile={**self.tactile, **groups["tactile"]},
-            pipeline=None if self.pipeline is None else dataclasses.replace(self.pipeline, **groups["pipeline"]),
+            changes[group][field_name] = value
+        groups = {group: dataclasses.replace(getattr(self, group), **changes[group]) for group in GROUPS}
+        pipeline = None if self.pipeline is None else dataclasses.replace(self.pipeline, **changes["pipeline"])
+        return dataclasses.replace(
+            self, **groups, pipeline=pipeline, object_params={**self.object_params, **changes["object"]},
+            tactile={**self.tactile, **changes["tactile"]},
         )
-        spec.make_object()  # validates the object's parameters now, not at the first reset
-        return spec
 
     def override_names(self) -> dict[str, tuple[str, str]]:
         """Flat kwarg name -> (group, field). Object and tactile names follow from the object type and sensor."""
         names: dict[str, tuple[str, str]] = {}
-        for f in dataclasses.fields(PhysicsConfig):
-            names[f.name] = ("physics", f.name)
-        for f in dataclasses.fields(MotionSpec):
-            names[f"motion_{f.name}" if not f.name.startswith("reverse") else f.name] = ("motion", f.name)
-        for f in dataclasses.fields(GraspSpec):
-            names[f.name] = ("grasp", f.name)
-        for f in dataclasses.fields(RewardSpec):
-            names[f"reward_{f.name}"] = ("reward", f.name)
-        for f in dataclasses.fields(RobotParams):
-            names[f.name] = ("robot", f.name)
+        for group, cls in GROUPS.items():
+            names.update({flat: (group, name) for flat, name in cls.flat_names().items()})
         for name in _object_param_names(self.object_type):
             names[name] = ("object", name)
-        for name in tactile_param_names():
-            names[f"tactile_{name}"] = ("tactile", name)
+        from vt_gym.tactile.config import DigitConfig, TactileSpec
+
+        for cls in (TactileSpec, DigitConfig):
+            names.update({flat: ("tactile", name) for flat, name in cls.flat_names().items()})
         if self.pipeline is not None:
-            for f in dataclasses.fields(PipelineSpec):
-                names[f.name] = ("pipeline", f.name)
+            names.update({flat: ("pipeline", name) for flat, name in PipelineSpec.flat_names().items()})
         return names
 
 
@@ -268,13 +243,6 @@ def _object_param_names(object_type: str) -> list[str]:
     return list(getattr(cls, "PARAMETER_NAMES", ()))
 
 
-def tactile_param_names() -> list[str]:
-    """``width``, ``height``, ``enabled`` and every field of the DIGIT optics/geometry config."""
-    from vt_gym.tactile import DigitConfig
-
-    return ["width", "height", "enabled", *(f.name for f in dataclasses.fields(DigitConfig))]
-
-
 def load_task(name_or_path: str | Path) -> TaskSpec:
     """Load ``envs/<name>.toml`` (or a path to a spec file) into a validated TaskSpec."""
     path = Path(name_or_path)
@@ -287,16 +255,13 @@ def load_task(name_or_path: str | Path) -> TaskSpec:
     try:
         obj = dict(raw["object"])
         object_type = obj.pop("type")
-        spec = TaskSpec(
+        groups = {group: build_dataclass(cls, raw.get(group, {}), group) for group, cls in GROUPS.items()}
+        return TaskSpec(
             id=raw["id"],
             kind=raw["kind"],
             description=raw.get("description", ""),
-            max_episode_steps=int(raw["max_episode_steps"]),
-            physics=build_dataclass(PhysicsConfig, raw.get("physics", {}), "physics"),
-            motion=build_dataclass(MotionSpec, _tuples(raw.get("motion", {})), "motion"),
-            grasp=build_dataclass(GraspSpec, raw.get("grasp", {}), "grasp"),
-            reward=build_dataclass(RewardSpec, raw.get("reward", {}), "reward"),
-            robot=build_dataclass(RobotParams, _tuples(raw.get("robot", {})), "robot"),
+            max_episode_steps=raw["max_episode_steps"],
+            **groups,
             object_type=object_type,
             object_params=obj,
             tactile=dict(raw.get("tactile", {})),
@@ -305,12 +270,8 @@ def load_task(name_or_path: str | Path) -> TaskSpec:
         )
     except KeyError as missing:
         raise ValueError(f"task spec {path} lacks the required key {missing}") from None
-    spec.make_object()
-    return spec
-
-
-def _tuples(table: dict[str, Any]) -> dict[str, Any]:
-    return {k: tuple(v) if isinstance(v, list) else v for k, v in table.items()}
+    except ValueError as error:
+        raise ValueError(f"task spec {path}: {error}") from None
 
 
 def task_files() -> list[Path]:

@@ -15,12 +15,17 @@ import numpy as np
 
 from vt_gym.evaluation.metrics import episode_metrics
 from vt_gym.evaluation.policy_spec import PolicySpec
+from vt_gym.policies import ControllerState, notify_subtask_start
 
 STRIP_SENSOR = "tactile_left"
-# PaperController state entered -> strip label of the frame that made it happen (see PaperController's docstring):
-# CLOSE follows the last no-contact reference frame, REFERENCE_HOLD the frame completing touch, MANIPULATE the last
-# holding-reference frame, REVERSE the frame in which the first slip was detected.
-STRIP_TRANSITIONS = {2: "background", 3: "touch", 4: "holding", 5: "slip"}
+# The strip is an illustration, not a metric: for the paper's controller it shows the frames that changed its state
+# (see PaperController's docstring): CLOSE follows the last no-contact reference frame, REFERENCE_HOLD the frame
+# completing touch, MANIPULATE the last holding-reference frame, REVERSE the frame in which the first slip was
+# detected. Any other policy gets the frame of the task's grip event as "touch".
+STRIP_TRANSITIONS = {
+    ControllerState.CLOSE: "background", ControllerState.REFERENCE_HOLD: "touch",
+    ControllerState.MANIPULATE: "holding", ControllerState.REVERSE: "slip",
+}
 STRIP_LABELS = ("background", "touch", "holding", "slip")
 
 
@@ -67,7 +72,6 @@ def run_episode(job: EpisodeJob, on_frame: Callable[[np.ndarray], None] | None =
     import gymnasium as gym
 
     import vt_gym  # noqa: F401 - registers the ids in a fresh worker
-    from vt_gym.bunch_env import notify_new_target  # multi-target envs' restart protocol
 
     kwargs = {**job.policy.env_kwargs, **job.env_kwargs}
     t0 = time.perf_counter()
@@ -80,7 +84,7 @@ def run_episode(job: EpisodeJob, on_frame: Callable[[np.ndarray], None] | None =
         t1 = time.perf_counter()
         obs, info = env.reset(seed=job.seed)
         infos, episode_return, strip = [info], 0.0, {}
-        notify_new_target(policy, info)
+        notify_subtask_start(policy, info)
         if job.capture_strip and STRIP_SENSOR in obs:
             strip["background"] = obs[STRIP_SENSOR].copy()
         if on_frame is not None and STRIP_SENSOR in obs:
@@ -94,14 +98,14 @@ def run_episode(job: EpisodeJob, on_frame: Callable[[np.ndarray], None] | None =
             first = False
             obs, reward, terminated, truncated, info = env.step(np.asarray(action, dtype=np.float32).reshape(4))
             infos.append(info)
-            notify_new_target(policy, info)
+            notify_subtask_start(policy, info)
             if on_frame is not None and STRIP_SENSOR in obs:
                 on_frame(obs[STRIP_SENSOR])
             episode_return += float(reward)
             if terminated or truncated:
                 break
         wall_s = time.perf_counter() - t1
-        plans = getattr(env.unwrapped, "plans", None)
+        plans = getattr(env.unwrapped.task, "plans", None)
         grasp_plans = [p.as_dict() for p in plans] if job.capture_strip and plans else None
         if job.capture_strip and STRIP_SENSOR in obs and "slip" not in strip:
             strip["end (no slip)"] = obs[STRIP_SENSOR].copy()
@@ -128,8 +132,8 @@ def _capture(strip: dict[str, np.ndarray], policy: Any, log_len: int, frame: np.
     log = getattr(policy, "state_log", None)
     if log is not None:
         for _, _, state in log[log_len:]:
-            label = STRIP_TRANSITIONS.get(int(state))
+            label = STRIP_TRANSITIONS.get(ControllerState(int(state)))
             if label is not None and (label == "background" or label not in strip):
                 strip[label] = frame.copy()
-    elif "touch" not in strip and info.get("contact_time_s") is not None:
-        strip["touch"] = frame.copy()  # a policy without touch detection: the env's first two-finger contact
+    elif "touch" not in strip and info.get("grip_time_s") is not None:
+        strip["touch"] = frame.copy()  # a policy without the paper's states: the task's grip event

@@ -1,8 +1,11 @@
 """Per-episode metrics of the paper's Table I (duration, % compression, slips) plus outcome flags and traces.
 
-Computed only from what the env exposes (its ``info`` dicts) and what the policy reports about itself, so the
-rule-based baseline and a learned policy are measured the same way; the baseline's own touch/slip bookkeeping is
-used where it exists because that is what the paper measured.
+Computed only from what the env exposes in ``info``: the task's subtasks and their grasp events
+(vt_gym.environment.grasp_events), so the rule-based baseline, a learned policy and a user's policy are measured
+alike. Per subtask: duration from its start (the hand at its pre-grasp pose) to its end; % compression against the
+width at the grip (where the policy stopped closing on the object; the paper's width at touch); slips = the
+tightenings after the grip (the paper's controller tightens once per detected slip).
+The only thing read from a policy is an optional state trace (``state_log``) for the Fig. 4 plot, never a metric.
 """
 
 from __future__ import annotations
@@ -13,7 +16,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-REFERENCE_STATE = 1  # ControllerState.REFERENCE: the paper's clock starts when state 1 starts
 TRACE_DECIMALS = 4  # force trace rounding in the JSON lines (0.1 mN), keeps episodes.jsonl small
 
 
@@ -47,10 +49,10 @@ class EpisodeRecord:
     parameters: dict[str, Any] = field(default_factory=dict)
     unstable_cause: str = ""
     ee_force_norm_n: list[float] = field(default_factory=list)
-    controller_state: list[int] | None = None
-    # Multi-target episodes (PickGrapeFromBunch-v0): one dict per picked berry with its own duration_s,
-    # compression_pct and slips (the paper's bunch row is over berries); None for single-object tasks.
-    targets: list[dict[str, Any]] | None = None
+    controller_state: list[int] | None = None  # the policy's own state per step, if it reports one (Fig. 4 plot)
+    # One dict per subtask of the task (one for a single-object task, one per berry for the bunch) with its own
+    # outcome, duration_s, compression_pct and slips; subtasks never started have outcome "pending" (failures).
+    subtasks: list[dict[str, Any]] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -78,13 +80,6 @@ def states_per_step(state_log: Sequence[tuple[int, float, Any]], steps: int) -> 
     return out
 
 
-def _reference_start_s(policy: Any) -> float | None:
-    for _, t, state in getattr(policy, "state_log", ()):
-        if int(state) == REFERENCE_STATE:
-            return float(t)
-    return None
-
-
 def episode_metrics(
     infos: Sequence[Mapping[str, Any]],
     policy: Any,
@@ -102,23 +97,16 @@ def episode_metrics(
     """Metrics of one finished episode.
 
     ``infos``: the ``info`` dict of every ``env.step`` in order (the reset info may be first; it is recognised by
-    ``time_s == 0`` and left out of the traces). ``policy``: after the episode; a PaperController contributes
-    ``state_log``, ``touch_width_m`` and ``slip_count``, any other policy is measured from ``info`` alone.
+    ``time_s == 0`` and left out of the traces). ``policy``: only its optional ``state_log`` is read (the plot).
     """
     steps_infos = [i for i in infos if float(i.get("time_s", 0.0)) > 0.0]
     if not steps_infos:
         raise ValueError("episode_metrics needs the info of at least one env.step")
     last = steps_infos[-1]
     simulated_s = float(last["time_s"])
-    start = _reference_start_s(policy)
-    duration_s = simulated_s - start if start is not None else simulated_s
-    if hasattr(policy, "touch_width_m") and hasattr(policy, "state_log"):
-        touch_width, touch_time = policy.touch_width_m, policy.touch_time_s
-    else:
-        touch_width, touch_time = last.get("contact_width_m"), last.get("contact_time_s")
-    final_width = float(last["gripper_width_m"])
-    compression = 100.0 * (touch_width - final_width) / touch_width if touch_width else None
-    slips = getattr(policy, "slip_count", None)
+    subtasks = subtask_metrics(last.get("subtasks") or [], simulated_s)
+    started = [s for s in subtasks if s["outcome"] != "pending"]
+    first = started[0] if started else None
     log = getattr(policy, "state_log", None)
     return EpisodeRecord(
         env_id=env_id,
@@ -132,12 +120,12 @@ def episode_metrics(
         truncated=bool(truncated),
         steps=len(steps_infos),
         simulated_s=simulated_s,
-        duration_s=duration_s,
-        touch_width_m=None if touch_width is None else float(touch_width),
-        touch_time_s=None if touch_time is None else float(touch_time),
-        final_width_m=final_width,
-        compression_pct=compression,
-        slips=None if slips is None else int(slips),
+        duration_s=simulated_s - first["start_time_s"] if first else simulated_s,
+        touch_width_m=first["touch_width_m"] if first else None,
+        touch_time_s=first["touch_time_s"] if first else None,
+        final_width_m=float(last["gripper_width_m"]),
+        compression_pct=started[-1]["compression_pct"] if started else None,
+        slips=sum(s["slips"] for s in started),
         peak_squeeze_force_n=float(last.get("peak_squeeze_force_n", math.nan)),
         episode_return=float(episode_return),
         wall_time_s=float(wall_time_s),
@@ -148,38 +136,31 @@ def episode_metrics(
         unstable_cause=str(last.get("unstable_cause", "")),
         ee_force_norm_n=[round(float(i["ee_force_norm_n"]), TRACE_DECIMALS) for i in steps_infos],
         controller_state=states_per_step(log, len(steps_infos)) if log else None,
-        targets=target_metrics(last, policy),
+        subtasks=subtasks,
     )
 
 
-def target_metrics(last_info: Mapping[str, Any], policy: Any) -> list[dict[str, Any]] | None:
-    """Per-berry metrics of a multi-target episode from the env's ``info["picks"]`` and the controller's ``targets``.
+def subtask_metrics(subtasks: Sequence[Mapping[str, Any]], episode_end_s: float) -> list[dict[str, Any]]:
+    """Table I's quantities per subtask from the task's records in ``info["subtasks"]``.
 
-    duration_s: from the start of state 1 for that berry (the paper's clock; for a policy without the paper's states,
-    from the moment the gripper reached the berry's pre-grasp) to its detachment. compression_pct: against the width
-    at that berry's touch (the controller's tactile touch, else the env's first two-finger contact).
+    A subtask still running when the episode ended (time limit) lasts until then and failed; one never started
+    has outcome "pending", no duration, and counts as a failure.
     """
-    picks = last_info.get("picks")
-    if picks is None:
-        return None
-    ctl: list[dict[str, Any]] = list(getattr(policy, "targets", []))
-    if hasattr(policy, "current_target"):
-        ctl.append(policy.current_target())
     out = []
-    for i, pick in enumerate(picks):
-        c = ctl[i] if i < len(ctl) else {}
-        touch = c.get("touch_width_m") or pick.get("contact_width_m")
-        final = float(pick["final_width_m"])
-        start = float(pick["start_time_s"]) + float(c.get("reference_offset_s") or 0.0)
+    for s in subtasks:
+        started = s.get("start_time_s") is not None
+        end = s.get("end_time_s") if s.get("end_time_s") is not None else (episode_end_s if started else None)
+        extra = {k: v for k, v in s.items() if k not in _SUBTASK_FIELDS}
         out.append({
-            "berry": pick.get("berry"),
-            "duration_s": float(pick["detach_time_s"]) - start,
-            "compression_pct": 100.0 * (touch - final) / touch if touch else None,
-            "slips": c.get("slips"),
-            "touch_width_m": touch,
-            "final_width_m": final,
-            "peak_compression_strain": pick.get("peak_compression_strain"),
-            "peak_stem_tension_n": pick.get("peak_stem_tension_n"),
-            "grasp_angle_deg": pick.get("grasp_angle_deg"),
+            "index": s["index"], "name": s["name"], "outcome": s["outcome"], "success": bool(s["success"]),
+            "start_time_s": s.get("start_time_s"), "duration_s": end - s["start_time_s"] if started else None,
+            "compression_pct": s.get("compression_pct"), "slips": int(s.get("tightenings", 0)),
+            "touch_width_m": s.get("grip_width_m"), "touch_time_s": s.get("grip_time_s"),
+            "contact_width_m": s.get("contact_width_m"), "final_width_m": s.get("final_width_m"), **extra,
         })
     return out
+
+
+_SUBTASK_FIELDS = frozenset((
+    "index", "name", "outcome", "success", "start_time_s", "end_time_s", "duration_s", "contact_time_s",
+    "contact_width_m", "grip_time_s", "grip_width_m", "final_width_m", "compression_pct", "tightenings"))

@@ -33,7 +33,8 @@ SUMMARY_FIELDS = (
     "simulated_s_total",
     "wall_time_s_total",
     "real_time_factor",
-    "targets",
+    "subtasks",
+    "subtask_success_rate",
 )
 
 
@@ -80,10 +81,12 @@ def summarize(records: Sequence[Mapping[str, Any]], paper: Mapping[str, PaperRow
             row.update({f"{name}_rate": k / n, f"{name}_ci_low": low, f"{name}_ci_high": high})
         for name, flag in (("drop", "dropped"), ("unstable", "unstable"), ("truncated", "truncated")):
             row[f"{name}_rate"] = sum(bool(e[flag]) for e in eps) / n
-        # A multi-target task (PickGrapeFromBunch-v0) is summarised over its picked berries, as the paper's row.
-        samples = [t for e in eps for t in (e.get("targets") or [])] if any(e.get("targets") for e in eps) else eps
-        if samples is not eps:
-            row["targets"] = len(samples)
+        # Table I's quantities over the subtasks (one per episode; one per berry for the bunch, as the paper's row):
+        # every subtask that started; the ones never started count as failures in the subtask success rate.
+        subtasks = [s for e in eps for s in e.get("subtasks") or ()]
+        samples = [s for s in subtasks if s["outcome"] != "pending"]
+        row["subtasks"] = len(subtasks)
+        row["subtask_success_rate"] = sum(s["success"] for s in subtasks) / len(subtasks) if subtasks else math.nan
         for m in METRICS:
             mean, std, _ = mean_std([e.get(m) for e in samples])
             row.update({f"{m}_mean": mean, f"{m}_std": std})
@@ -141,7 +144,7 @@ def summary_markdown(rows: Sequence[Mapping[str, Any]], *, title: str = "Evaluat
     for r in rows:
         cells = [
             r["env_id"],
-            str(r["episodes"]) + (f" ({r['targets']} berries)" if r.get("targets") else ""),
+            str(r["episodes"]) + (f" ({r['subtasks']} subtasks)" if r.get("subtasks", 0) > r["episodes"] else ""),
             _rate(r["success_rate"], r["success_ci_low"], r["success_ci_high"]),
             _rate(r["damage_rate"], r["damage_ci_low"], r["damage_ci_high"]),
         ]

@@ -162,14 +162,11 @@ def evaluate(
         f"wall time {wall:.1f} s for {simulated:.1f} simulated s: overall real-time factor {simulated / wall:.2f} "
         f"({_workers_text(workers, backend)} on {platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} cores)",
-        "duration: simulated seconds from the start of state 1 (reference images) to the end of the episode "
-        "(whole episode for policies without the paper's states)",
+        "per subtask (one per episode; one per berry for the bunch, as the paper's row), from the env's task "
+        "events, whatever the policy: duration from the hand at the pre-grasp pose to the subtask's end; "
+        "% compression against the width at the grip (where the policy stopped closing); slips = tightenings "
+        "after the grip",
     ]
-    if any(r.get("targets") for r in records):
-        notes.append(
-            "multi-target tasks (PickGrapeFromBunch-v0): duration, compression and slips are per picked berry "
-            "(the paper's bunch row is over its three berries); duration from state 1 for that berry to its detachment"
-        )
     if skipped:
         notes.append(f"not registered in this build, skipped: {skipped}")
     (out / "summary.md").write_text(summary_markdown(rows, title=title or f"Evaluation of {spec.name}", notes=notes))

@@ -23,7 +23,7 @@ from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 
-from vt_gym.evaluation.hyperparams import hyperparams_for
+from vt_gym.evaluation.hyperparams import hyperparams_for, split_hyperparams
 from vt_gym.evaluation.policy_spec import SIDECAR_SUFFIX, _algo_class
 from vt_gym.evaluation.runner import prepare_out_dir
 from vt_gym.evaluation.selection import check_env_kwargs, normalize_env_id
@@ -32,8 +32,6 @@ ALGOS = ("ppo", "sac")
 MODEL_NAME = "model"
 CHECKPOINT_DIR = "checkpoints"
 TRAIN_OUTPUTS = (f"{MODEL_NAME}.zip", f"{MODEL_NAME}{SIDECAR_SUFFIX}", CHECKPOINT_DIR, "tb", "monitor")
-# Our keys in the hyperparameter file; everything else goes to the algorithm's constructor.
-OWN_KEYS = ("policy", "n_timesteps", "n_envs", "env_kwargs")
 
 
 @dataclass
@@ -91,9 +89,10 @@ def train(
 ) -> TrainResult:
     """Train ``algo`` on ``env_id``; returns where model.zip and its sidecar were written.
 
-    Precedence, lowest first: baselines/sb3/<algo>.yml (``default`` then the env's section), ``hyperparams``,
-    then the explicit arguments (``total_timesteps``, ``n_envs``, ``tactile_size`` -> tactile_width/height,
-    ``env_kwargs``). ``checkpoint_every`` in timesteps (default: a tenth of the run).
+    Precedence, lowest first: the env's section of the RL Zoo file baselines/sb3/<algo>.yml (or
+    ``hyperparams_file``), ``hyperparams`` (keys of that section), then the explicit arguments (``total_timesteps``,
+    ``n_envs``, ``tactile_size`` -> tactile_width/height, ``env_kwargs``). ``checkpoint_every`` in timesteps
+    (default: a tenth of the run).
     """
     t0 = time.perf_counter()
     algo = algo.lower()
@@ -101,16 +100,19 @@ def train(
         raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
     env_id = normalize_env_id(env_id)
     hp = {**hyperparams_for(algo, env_id, hyperparams_file), **dict(hyperparams or {})}
-    kwargs = dict(hp.get("env_kwargs") or {})
+    zoo = split_hyperparams(hp)
+    kwargs = dict(zoo.env_kwargs)
     if tactile_size is not None:
         kwargs.update(tactile_width=int(tactile_size[0]), tactile_height=int(tactile_size[1]))
     kwargs.update(env_kwargs or {})
     check_env_kwargs(env_id, kwargs)
-    total = int(total_timesteps if total_timesteps is not None else hp.get("n_timesteps", 100_000))
-    n_envs = int(n_envs if n_envs is not None else hp.get("n_envs", 1))
+    if total_timesteps is None and zoo.n_timesteps is None:
+        raise ValueError(f"no n_timesteps in the {env_id} section and no total_timesteps given")
+    total = int(total_timesteps if total_timesteps is not None else zoo.n_timesteps)
+    n_envs = int(n_envs if n_envs is not None else zoo.n_envs)
     if total < 1 or n_envs < 1:
         raise ValueError(f"total_timesteps and n_envs must be >= 1, got {total} and {n_envs}")
-    algo_kwargs = _algo_kwargs(algo, hp)
+    algo_kwargs = _checked_algo_kwargs(algo, zoo.algo_kwargs)
 
     out = Path(out_dir)
     found = latest_checkpoint(out) if resume else None
@@ -131,7 +133,7 @@ def train(
             print(f"train: resuming from {resume_from} at {model.num_timesteps} timesteps", file=sys.stderr)
         else:
             model = cls(
-                hp.get("policy", "MultiInputPolicy"),
+                zoo.policy,
                 vec_env,
                 seed=seed,
                 device="cpu",
@@ -167,14 +169,14 @@ def train(
     return TrainResult(out, model_path, sidecar, int(model.num_timesteps), wall, resume_from)
 
 
-def _algo_kwargs(algo: str, hp: Mapping[str, Any]) -> dict[str, Any]:
-    """The hyperparameters meant for the algorithm's constructor, checked against its signature."""
+def _checked_algo_kwargs(algo: str, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The algorithm's constructor args, checked against its signature: a typo fails before any env starts."""
     cls = _algo_class(algo)
     allowed = set(inspect.signature(cls.__init__).parameters) - {"self", "policy", "env"}
-    kwargs = {k: v for k, v in hp.items() if k not in OWN_KEYS}
     unknown = sorted(set(kwargs) - allowed)
     if unknown:
-        raise ValueError(f"unknown {algo} hyperparameter(s) {unknown}; allowed: {sorted(allowed | set(OWN_KEYS))}")
+        own = {"policy", "n_timesteps", "n_envs", "env_kwargs"}
+        raise ValueError(f"unknown {algo} hyperparameter(s) {unknown}; allowed: {sorted(allowed | own)}")
     return kwargs
 
 

@@ -5,6 +5,7 @@ from vt_gym.policies.paper_controller import (
     PaperController,
     load_defaults,
 )
+from vt_gym.policies.protocol import notify_subtask_start
 from vt_gym.policies.scripted import ScriptedGrasp
 
-__all__ = ["ControllerState", "PaperController", "ScriptedGrasp", "load_defaults"]
+__all__ = ["ControllerState", "PaperController", "ScriptedGrasp", "load_defaults", "notify_subtask_start"]

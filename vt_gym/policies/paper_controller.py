@@ -34,9 +34,9 @@ from __future__ import annotations
 
 import inspect
 import math
-import numbers
 import warnings
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, fields, replace
 from enum import IntEnum
 from pathlib import Path
 from typing import Any
@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from vt_gym.detection import ChangeDetector, noise_threshold, reference_image
+from vt_gym.params import REQUIRED, Params, boolean, integer, number, vector
 
 try:
     import tomllib
@@ -89,34 +90,32 @@ def load_defaults(path: str | Path | None = None) -> dict[str, Any]:
     return data
 
 
-def _number(
-    name: str,
-    value: Any,
-    *,
-    low: float,
-    high: float = math.inf,
-    low_open: bool = False,
-) -> float:
-    """Validate a finite real in [low, high] (or (low, high]) naming parameter and range."""
-    ok_type = isinstance(value, numbers.Real) and not isinstance(value, bool)
-    v = float(value) if ok_type else math.nan
-    above = v > low if low_open else v >= low
-    if not (ok_type and math.isfinite(v) and above and v <= high):
-        bracket = "(" if low_open else "["
-        close = ")" if high == math.inf else "]"
-        raise ValueError(
-            f"{name} must be a finite number in {bracket}{low}, {high}{close}, "
-            f"got {value!r}"
-        )
-    return v
+@dataclass(frozen=True)
+class ControllerParams(Params):
+    """PaperController's parameters with their allowed values (vt_gym.params); the defaults are the constructor's
+    (baselines/paper_controller.toml). The frame counts refuse even a whole float such as 10.0, as they always did.
 
+    Ranges: per-step limits of at least 1 um (the commands are fractions of them) and at most a Franka Hand stroke
+    (80 mm, datasheet); speeds up to the Panda's 1.7 m/s Cartesian limit (datasheet), of which a request beyond the
+    per-step limit is scaled down; the tightening step within the stroke; tolerances up to 10 cm (reverse) and 1 cm
+    (settle), generous beside the paper's 1 mm steps.
+    """
 
-def _count(name: str, value: Any, *, low: int) -> int:
-    """Validate an integer frame/step count (floats are refused, even 10.0)."""
-    integral = isinstance(value, numbers.Integral) and not isinstance(value, bool)
-    if not integral or value < low:
-        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
-    return int(value)
+    control_dt: float = number(REQUIRED, 1e-4, 1.0)
+    max_ee_step_m: float = number(REQUIRED, 1e-6, 0.08)
+    max_width_step_m: float = number(REQUIRED, 1e-6, 0.08)
+    motion_direction: tuple[float, float, float] = vector(REQUIRED, 3, unit=True)  # the speed alone sets the pace
+    motion_speed_m_s: float = number(REQUIRED, 0.0, 1.7, low_open=True)
+    reverse_on_slip: bool = boolean(REQUIRED)
+    tau_d_ini: float = number(REQUIRED, 0.0, 1.0, low_open=True)  # a fraction of changed pixels
+    noise_frames: int = integer(REQUIRED, 1, whole_floats=False)
+    reference_frames: int = integer(REQUIRED, 1, whole_floats=False)
+    closing_speed_m_s: float = number(REQUIRED, 0.0, 1.7, low_open=True)
+    tighten_step_m: float = number(REQUIRED, 0.0, 0.08)
+    threshold_gain: float = number(REQUIRED, 0.0, 100.0, low_open=True)  # the paper's 2 doubles tau_d per slip
+    reverse_tolerance_m: float = number(REQUIRED, 0.0, 0.1, low_open=True)
+    settle_frames: int = integer(REQUIRED, 0, whole_floats=False)
+    settle_tolerance_m: float = number(REQUIRED, 0.0, 0.01, low_open=True)
 
 
 def _scale_to_limit(action: np.ndarray) -> np.ndarray:
@@ -155,27 +154,17 @@ class PaperController:
         settle_tolerance_m: float = 5.0e-6,
         sensor_keys: Sequence[str] = SENSOR_KEYS,
     ) -> None:
-        pos = {"low": 0.0, "low_open": True}
-        self.control_dt = _number("control_dt", control_dt, **pos)
-        self.max_ee_step_m = _number("max_ee_step_m", max_ee_step_m, **pos)
-        self.max_width_step_m = _number("max_width_step_m", max_width_step_m, **pos)
-        self.motion_speed_m_s = _number("motion_speed_m_s", motion_speed_m_s, **pos)
-        self.tau_d_ini = _number(
-            "tau_d_ini", tau_d_ini, low=0.0, high=1.0, low_open=True
+        self.params = ControllerParams(
+            control_dt=control_dt, max_ee_step_m=max_ee_step_m, max_width_step_m=max_width_step_m,
+            motion_direction=motion_direction, motion_speed_m_s=motion_speed_m_s, reverse_on_slip=reverse_on_slip,
+            tau_d_ini=tau_d_ini, noise_frames=noise_frames, reference_frames=reference_frames,
+            closing_speed_m_s=closing_speed_m_s, tighten_step_m=tighten_step_m, threshold_gain=threshold_gain,
+            reverse_tolerance_m=reverse_tolerance_m, settle_frames=settle_frames,
+            settle_tolerance_m=settle_tolerance_m,
         )
-        self.noise_frames = _count("noise_frames", noise_frames, low=1)
-        self.reference_frames = _count("reference_frames", reference_frames, low=1)
-        self.closing_speed_m_s = _number("closing_speed_m_s", closing_speed_m_s, **pos)
-        self.tighten_step_m = _number("tighten_step_m", tighten_step_m, low=0.0)
-        self.threshold_gain = _number("threshold_gain", threshold_gain, **pos)
-        self.reverse_tolerance_m = _number(
-            "reverse_tolerance_m", reverse_tolerance_m, **pos
-        )
-        self.settle_frames = _count("settle_frames", settle_frames, low=0)
-        self.settle_tolerance_m = _number("settle_tolerance_m", settle_tolerance_m, **pos)
-        if not isinstance(reverse_on_slip, (bool, np.bool_)):
-            raise TypeError(f"reverse_on_slip must be a bool, got {reverse_on_slip!r}")
-        self.reverse_on_slip = bool(reverse_on_slip)
+        for f in fields(self.params):
+            setattr(self, f.name, getattr(self.params, f.name))
+        self.motion_direction = np.asarray(self.params.motion_direction)
         self.sensor_keys = tuple(sensor_keys)
         if not self.sensor_keys or not all(
             isinstance(k, str) for k in self.sensor_keys
@@ -183,15 +172,6 @@ class PaperController:
             raise ValueError(
                 f"sensor_keys must be non-empty strings, got {sensor_keys!r}"
             )
-        direction = np.asarray(motion_direction, dtype=np.float64)
-        norm = float(np.linalg.norm(direction)) if direction.shape == (3,) else math.nan
-        if not math.isfinite(norm) or norm == 0.0:
-            raise ValueError(
-                "motion_direction must be 3 finite numbers, not all zero, "
-                f"got {motion_direction!r}"
-            )
-        # Normalised: the speed alone is given by motion_speed_m_s.
-        self.motion_direction = direction / norm
 
         # Per-step commands, computed once. A request beyond the per-step limit is scaled
         # to the limit (direction kept), with one warning here rather than one per step.
@@ -295,57 +275,36 @@ class PaperController:
         self._segment_start: np.ndarray | None = None
         self._settle_waited, self._still_frames, self._last_width = 0, 0, None
         self._tighten_left = 0
-        self.targets: list[dict[str, Any]] = []  # finished targets of a multi-target episode (see restart)
-        self._target_start_step = 0
-        self._target_slips_before = 0
+        self._subtasks_started = 0
 
     def restart(self, motion_direction: Sequence[float] | None = None) -> None:
-        """A new target in the same episode (multi-target envs, e.g. PickGrapeFromBunch-v0 after each berry).
+        """A subtask starts (the env's ``subtask_start`` event; :func:`vt_gym.policies.notify_subtask_start`).
 
-        The env signals it with ``info["new_target"]`` once the gripper is at the next pre-grasp pose (and gives the
-        next pull in ``info["motion_direction"]``); the caller then calls this before the next ``predict``. The
-        finished target's bookkeeping is appended to :attr:`targets`; the sensors' ``tau_n`` is kept (same sensors,
-        calibrated once per episode) and the algorithm starts again at state 1 with ``k_s = 1``. ``slip_count`` and
-        ``state_log`` keep counting over the whole episode.
+        The first subtask of an episode starts the algorithm afresh, noise calibration included, at the pre-grasp
+        pose (frames seen before it, e.g. during the bunch's scripted approach, are forgotten). A later one (the next
+        berry of PickGrapeFromBunch-v0) keeps the sensors' ``tau_n`` (same sensors, calibrated once per episode) and
+        starts again at state 1 with ``k_s = 1``; ``slip_count`` and ``state_log`` count over the whole episode.
+        ``motion_direction``: the subtask's pull (``info["motion_direction"]``), if it has its own.
         """
-        if self._tau_n is None:  # still calibrating: the first target has not started yet
-            if motion_direction is not None:
-                self._set_motion(motion_direction)
-            return
-        self._archive_target()
+        first = self._subtasks_started == 0
+        if first:
+            self.reset()
+        self._subtasks_started += 1
         if motion_direction is not None:
             self._set_motion(motion_direction)
+        if first:
+            return
         self.touch_width_m = None
         self.touch_time_s = None
         self.k_s = 1.0
         self._detectors = []
         self._touched = [False] * len(self.sensor_keys)
         self._segment_start = None
-        self._target_start_step = self.step_index
-        self._target_slips_before = self.slip_count
         self._goto(ControllerState.REFERENCE, this_frame=True)
 
-    def _archive_target(self) -> None:
-        self.targets.append(self.current_target())
-
-    def current_target(self) -> dict[str, Any]:
-        """The current target's bookkeeping: slips, touch width/time, and when (s after the target began) state 1
-        started (the paper's clock)."""
-        ref_step = next((i for i, _, st in self.state_log if st is ControllerState.REFERENCE
-                         and i >= self._target_start_step), None)
-        return {
-            "slips": self.slip_count - self._target_slips_before,
-            "touch_width_m": self.touch_width_m,
-            "touch_time_s": self.touch_time_s,
-            "reference_offset_s": None if ref_step is None else (ref_step - self._target_start_step) * self.control_dt,
-        }
-
     def _set_motion(self, motion_direction: Sequence[float]) -> None:
-        direction = np.asarray(motion_direction, dtype=np.float64)
-        norm = float(np.linalg.norm(direction)) if direction.shape == (3,) else math.nan
-        if not math.isfinite(norm) or norm == 0.0:
-            raise ValueError(f"motion_direction must be 3 finite numbers, not all zero, got {motion_direction!r}")
-        self.motion_direction = direction / norm
+        self.params = replace(self.params, motion_direction=motion_direction)
+        self.motion_direction = np.asarray(self.params.motion_direction)
         self._motion_action = _scale_to_limit(self.motion_direction * self.motion_speed_m_s * self.control_dt
                                               / self.max_ee_step_m)
 

@@ -22,27 +22,28 @@ interpenetrating: the row spacing follows the drawn radii).
 The berry mesh is axis-aligned (vt_gym.sim.tetmesh), so ``front_direction`` must be a horizontal world axis (+-x or
 +-y): the berry's elongation then lies along its pedicel as on a real berry.
 
-Targets and events: ``begin_target(i)`` makes front berry ``i`` the one the gripper acts on (``body_id``,
+Targets and events: ``begin_target(i)`` makes front berry ``i`` the one the gripper acts on (``grasped_body``,
 ``grasp_point``, the grip passed to ``on_physics_step``); the other attached FEM berries are updated with no grip
 force (every NEIGHBOUR_UPDATE_STEPS physics steps), so their pedicel load, detachment and compression are tracked too.
 Damage of any berry ends the episode: the target or a neighbour bursting (compression strain beyond ``burst_strain``
 along the closing axis or any world axis), a neighbour torn off its pedicel, any FEM body going unstable.
 ``target_succeeded()`` is the target's own test (detached, held between the gels, ``success_distance_m`` from where it
-hung); ``release_target()`` then takes it out of the scene (the berry dropped into a basket) and the env's pipeline
-chooses the next one.
+hung); ``release_target()`` then takes it out of the scene (the berry dropped into a basket) and the task's pipeline
+chooses the next one (vt_gym.environment.bunch_task).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
-from vt_gym.sim.fruit import VARIETIES, SoftFruit, _quat_z_to
+from vt_gym.params import Params, build_dataclass, choice, integer, number, vector
+from vt_gym.sim.fruit import VARIETIES, WORLD_LIMIT_M, SoftFruit, _quat_z_to
 from vt_gym.sim.objects_base import GripState, ObjectStatus
 
 FRUIT_DENSITY_KG_M3 = 1020.0  # fruit flesh, 1.0-1.06 g/cm^3 (the source of the single-grape masses in fruit.py)
@@ -54,27 +55,48 @@ _AXES = np.eye(3)
 # neighbours (measured, cProfile), and with no grip on them nothing they do needs a finer clock (6 x 1/720 s = 8 ms).
 NEIGHBOUR_UPDATE_STEPS = 6
 
-# Allowed ranges of the numeric parameters (SI units); a value outside raises ValueError naming the key.
-_RANGES: dict[str, tuple[float, float]] = {
-    "berry_radius_m": (0.005, 0.02),
-    "berry_radius_spread_m": (0.0, 0.003),
-    "berry_elongation": (1.0, 1.5),
-    "berry_gap_m": (0.0, 0.01),
-    "placement_noise_m": (0.0, 0.003),
-    "pedicel_length_m": (0.003, 0.02),
-    "pedicel_radius_m": (0.0002, 0.003),
-    "lateral_radius_m": (0.001, 0.006),
-    "rachis_radius_m": (0.001, 0.01),
-    "rachis_length_m": (0.01, 0.3),
-    "success_distance_m": (0.005, 0.1),
-    "drop_distance_m": (0.005, 0.5),
-}
-_COUNT_RANGES: dict[str, tuple[int, int]] = {"n_front": (2, 6), "n_back": (0, 6), "n_targets": (1, 6)}
-# FEM parameters passed through to every soft berry (None: the variety's default, sources in vt_gym.sim.fruit).
+# FEM parameters passed through to every soft berry (None: the variety's default, sources in vt_gym.sim.fruit),
+# validated by vt_gym.sim.fruit.SoftFruitParams.
 _FEM_KEYS = (
     "young_modulus_pa", "poisson_ratio", "damping_s", "friction", "collision_margin_m", "detach_force_n",
     "stem_stiffness_n_m", "burst_strain",
 )
+
+
+@dataclass
+class GrapeBunchParams(Params):
+    """GrapeBunch's own keyword parameters with their allowed ranges (SI units; meanings in GrapeBunch's docstring)."""
+
+    variety: str = choice("black_grape", ("white_grape", "black_grape"))
+    n_front: int = integer(4, 2, 6)
+    n_back: int = integer(3, 0, 6)
+    n_targets: int = integer(3, 1, 6)
+    position_m: tuple[float, float, float] = vector((0.0, 0.0, 0.3), 3, -WORLD_LIMIT_M, WORLD_LIMIT_M)
+    front_direction: tuple[float, float, float] = vector((0.0, -1.0, 0.0), 3)
+    berry_radius_m: float = number(0.010, 0.005, 0.02)
+    berry_radius_spread_m: float = number(0.0005, 0.0, 0.003)
+    berry_elongation: float = number(1.1, 1.0, 1.5)
+    berry_gap_m: float = number(0.0005, 0.0, 0.01)
+    placement_noise_m: float = number(0.001, 0.0, 0.003)
+    pedicel_length_m: float = number(0.006, 0.003, 0.02)
+    pedicel_radius_m: float = number(0.0008, 0.0002, 0.003)
+    lateral_radius_m: float = number(0.0025, 0.001, 0.006)
+    rachis_radius_m: float = number(0.003, 0.001, 0.01)
+    rachis_length_m: float = number(0.06, 0.01, 0.3)
+    success_distance_m: float = number(0.03, 0.005, 0.1)
+    drop_distance_m: float = number(0.03, 0.005, 0.5)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.n_targets > self.n_front:
+            raise ValueError(f"n_targets must be <= n_front = {self.n_front} (targets are front-row berries), "
+                             f"got {self.n_targets}")
+        if self.berry_radius_spread_m >= self.berry_radius_m / 2.0:
+            raise ValueError(f"berry_radius_spread_m must be < berry_radius_m / 2 = {self.berry_radius_m / 2.0}, "
+                             f"got {self.berry_radius_spread_m}")
+        if not any(np.allclose(self.front_direction, axis) for axis in _HORIZONTAL_AXES):
+            raise ValueError(f"front_direction must be a horizontal world axis {list(_HORIZONTAL_AXES)} (the berry "
+                             f"mesh is axis-aligned), got {self.front_direction}")
 
 
 class BunchBerry(SoftFruit):
@@ -121,57 +143,21 @@ class GrapeBunch:
     the drawn size at FRUIT_DENSITY_KG_M3. success_distance_m, drop_distance_m: as for SoftFruit, per target.
     """
 
-    PARAMETER_NAMES: tuple[str, ...] = (
-        "variety", "n_front", "n_back", "n_targets", "position_m", "front_direction", "berry_radius_m",
-        "berry_radius_spread_m", "berry_elongation", "berry_gap_m", "placement_noise_m", "pedicel_length_m",
-        "pedicel_radius_m", "lateral_radius_m", "rachis_radius_m", "rachis_length_m", *_FEM_KEYS,
-        "success_distance_m", "drop_distance_m",
-    )
+    PARAMETER_NAMES: tuple[str, ...] = (*(f.name for f in fields(GrapeBunchParams)), *_FEM_KEYS)
 
     def __init__(self, **kwargs: Any) -> None:
-        unknown = sorted(set(kwargs) - set(self.PARAMETER_NAMES))
-        if unknown:
-            raise TypeError(f"GrapeBunch got unknown parameter(s) {unknown}; allowed: {sorted(self.PARAMETER_NAMES)}")
-        self.variety = kwargs.get("variety", "black_grape")
-        if self.variety not in VARIETIES or self.variety == "tomato":
-            raise ValueError(f"variety must be 'white_grape' or 'black_grape', got {self.variety!r}")
-        defaults: dict[str, Any] = {
-            "n_front": 4, "n_back": 3, "n_targets": 3, "berry_radius_m": 0.010, "berry_radius_spread_m": 0.0005,
-            "berry_elongation": 1.1, "berry_gap_m": 0.0005, "placement_noise_m": 0.001, "pedicel_length_m": 0.006,
-            "pedicel_radius_m": 0.0008, "lateral_radius_m": 0.0025, "rachis_radius_m": 0.003,
-            "rachis_length_m": 0.06, "success_distance_m": 0.03, "drop_distance_m": 0.03,
-        }
-        for key, (lo, hi) in _COUNT_RANGES.items():
-            value = kwargs.get(key, defaults[key])
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
-                raise ValueError(f"{key} must be an integer in [{lo}, {hi}], got {value!r}")
-            setattr(self, key, int(value))
-        if self.n_targets > self.n_front:
-            raise ValueError(f"n_targets must be <= n_front = {self.n_front} (targets are front-row berries), "
-                             f"got {self.n_targets}")
-        for key, (lo, hi) in _RANGES.items():
-            value = kwargs.get(key, defaults[key])
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-                    or not lo <= value <= hi:
-                raise ValueError(f"{key} must be a number in [{lo}, {hi}], got {value!r}")
-            setattr(self, key, float(value))
-        if self.berry_radius_spread_m >= self.berry_radius_m / 2.0:
-            raise ValueError(f"berry_radius_spread_m must be < berry_radius_m / 2 = {self.berry_radius_m / 2.0}, "
-                             f"got {self.berry_radius_spread_m}")
-        self.position_m = np.asarray(SoftFruit._vector3("position_m", kwargs.get("position_m", (0.0, 0.0, 0.3))))
-        front = np.asarray(SoftFruit._vector3("front_direction", kwargs.get("front_direction", (0.0, -1.0, 0.0))))
-        if not any(np.allclose(front, axis) for axis in _HORIZONTAL_AXES):
-            raise ValueError(f"front_direction must be a horizontal world axis {list(_HORIZONTAL_AXES)} (the berry "
-                             f"mesh is axis-aligned), got {tuple(front)}")
-        self.front_direction = front
+        params = build_dataclass(GrapeBunchParams, kwargs, "GrapeBunch", passed_on=_FEM_KEYS)
+        self.fem_params = {k: kwargs[k] for k in _FEM_KEYS if kwargs.get(k) is not None}  # None: the variety's
+        for f in fields(params):
+            setattr(self, f.name, getattr(params, f.name))
+        self.position_m = np.asarray(params.position_m)
+        front = self.front_direction = np.asarray(params.front_direction)
         self.row_direction = np.cross([0.0, 0.0, 1.0], front)
-        self.fem_params = {k: kwargs[k] for k in _FEM_KEYS if kwargs.get(k) is not None}
         preset = VARIETIES[self.variety]
         self.collision_margin_m = float(self.fem_params.get("collision_margin_m", 0.001))
         self.burst_strain = float(self.fem_params.get("burst_strain", preset.burst_strain))
         # Validates every FEM parameter now (SoftFruit names the bad key), not at the first reset.
         self._make_berry(BerrySlot(self.position_m, (0.01, 0.01, 0.01), -front, 0.005, True))
-        self.body_id = -1
         self.berries: list[BunchBerry] = []
         self.slots: list[BerrySlot] = []
         self.back_ids: list[int] = []
@@ -266,7 +252,6 @@ class GrapeBunch:
         if index in self._removed or not 0 <= index < len(self.berries):
             raise ValueError(f"berry {index} is not on the bunch (attached: {self.attached_indices()})")
         self._target = index
-        self.body_id = self.berries[index].body_id
 
     @property
     def target_index(self) -> int:
@@ -293,7 +278,6 @@ class GrapeBunch:
         self._client.removeBody(berry.pedicel_id)
         self._removed.add(self._target)
         self._target = None
-        self.body_id = -1
 
     def soft_body_ids(self) -> list[int]:
         return [self.berries[i].body_id for i in range(len(self.berries)) if i not in self._removed]
@@ -310,6 +294,10 @@ class GrapeBunch:
         return self.front_direction.copy()
 
     # ------------------------------------------------------------------------------------------------- SceneObject
+    def grasped_body(self) -> int:
+        """The target berry (-1 between targets)."""
+        return -1 if self._target is None else self.berries[self._target].body_id
+
     def grasp_point(self) -> np.ndarray:
         if self._target is None:
             return self.position_m.copy()

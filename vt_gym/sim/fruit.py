@@ -71,7 +71,7 @@ import functools
 import hashlib
 import math
 import tempfile
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -80,10 +80,10 @@ import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
 from vt_gym.assets import asset_path
+from vt_gym.params import Params, build_dataclass, choice, number, text, vector
+from vt_gym.sim.client import bound, quiet_c_stdout
 from vt_gym.sim.objects_base import GripState, ObjectStatus
-from vt_gym.sim.quiet import quiet_c_stdout
 from vt_gym.sim.tetmesh import TetMesh, read_vtk, scaled, write_vtk
-from vt_gym.sim.world import bound
 
 
 @dataclass(frozen=True)
@@ -133,26 +133,47 @@ VARIETIES: dict[str, Variety] = {
                            3000.0),
 }
 
-# Allowed ranges of the numeric keyword parameters (SI units); a value outside raises ValueError naming the key.
-_RANGES: dict[str, tuple[float, float]] = {
-    "mass_kg": (1e-4, 2.0),
-    "young_modulus_pa": (1e3, 1e7),
-    "poisson_ratio": (0.0, 0.49),
-    "damping_s": (0.0, 0.1),
-    "friction": (0.0, 2.0),
-    "collision_margin_m": (1e-4, 5e-3),
-    "detach_force_n": (0.01, 100.0),
-    "stem_stiffness_n_m": (10.0, 1e6),
-    "burst_strain": (0.01, 0.9),
-    "pedicel_length_m": (0.001, 0.1),
-    "pedicel_radius_m": (0.0002, 0.01),
-    "branch_radius_m": (0.001, 0.05),
-    "branch_length_m": (0.01, 1.0),
-    "success_distance_m": (0.001, 1.0),
-    "drop_distance_m": (0.005, 2.0),
-    "position_noise_m": (0.0, 0.05),
-}
-_SEMI_AXIS_RANGE_M = (0.003, 0.15)
+# World positions (m) of fruits and bunches stay within this of the origin, well beyond the arm's 0.855 m reach
+# around the workspace (the Panda's base is at x = -0.55 m).
+WORLD_LIMIT_M = 1.5
+
+
+@dataclass
+class SoftFruitParams(Params):
+    """SoftFruit's keyword parameters with their allowed ranges (SI units; meanings in SoftFruit's docstring).
+
+    None: the variety's default (VARIETIES); bruise_strain None: no bruising.
+    """
+
+    variety: str = choice("white_grape", tuple(VARIETIES))
+    mesh_file: str | None = text(None, path=True)
+    semi_axes_m: tuple[float, float, float] | None = vector(None, 3, 0.003, 0.15)
+    mass_kg: float | None = number(None, 1e-4, 2.0)
+    young_modulus_pa: float | None = number(None, 1e3, 1e7)
+    poisson_ratio: float | None = number(None, 0.0, 0.49)  # 0.5 is incompressible: Bullet's lambda diverges
+    damping_s: float | None = number(None, 0.0, 0.1)
+    friction: float | None = number(None, 0.0, 2.0)
+    collision_margin_m: float = number(0.001, 1e-4, 5e-3)
+    detach_force_n: float | None = number(None, 0.01, 100.0)
+    stem_stiffness_n_m: float | None = number(None, 10.0, 1e6)
+    burst_strain: float | None = number(None, 0.01, 0.9)
+    bruise_strain: float | None = number(None, 0.0, 0.9, low_open=True)
+    position_m: tuple[float, float, float] = vector((0.0, 0.0, 0.15), 3, -WORLD_LIMIT_M, WORLD_LIMIT_M)
+    stem_direction: tuple[float, float, float] = vector((0.0, 0.0, -1.0), 3, unit=True)
+    pedicel_length_m: float = number(0.010, 0.001, 0.1)
+    pedicel_radius_m: float = number(0.0008, 0.0002, 0.01)
+    branch_radius_m: float = number(0.004, 0.001, 0.05)
+    branch_length_m: float = number(0.08, 0.01, 1.0)
+    success_distance_m: float = number(0.03, 0.001, 1.0)
+    drop_distance_m: float = number(0.03, 0.005, 2.0)
+    position_noise_m: float = number(0.0, 0.0, 0.05)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        burst = VARIETIES[self.variety].burst_strain if self.burst_strain is None else self.burst_strain
+        if self.bruise_strain is not None and not self.bruise_strain < burst:
+            raise ValueError(f"bruise_strain must be None or a number in (0, burst_strain={burst}), "
+                             f"got {self.bruise_strain!r}")
 # Unstable if a node leaves this radius around the rest centre or the bounding box grows beyond this factor.
 _UNSTABLE_DISTANCE_M = 0.5
 _UNSTABLE_BOX_GROWTH = 3.0
@@ -269,108 +290,28 @@ class SoftFruit:
     """
 
     # The keyword parameters (the env offers them as gym.make overrides; vt_gym.tasks reads this).
-    PARAMETER_NAMES: tuple[str, ...] = (
-        "variety", "mesh_file", "semi_axes_m", "mass_kg", "young_modulus_pa", "poisson_ratio", "damping_s",
-        "friction", "collision_margin_m", "detach_force_n", "stem_stiffness_n_m", "burst_strain", "bruise_strain",
-        "position_m",
-        "stem_direction", "pedicel_length_m", "pedicel_radius_m", "branch_radius_m", "branch_length_m",
-        "success_distance_m", "drop_distance_m", "position_noise_m",
-    )
+    PARAMETER_NAMES: tuple[str, ...] = tuple(f.name for f in fields(SoftFruitParams))
 
     def __init__(self, **kwargs: Any) -> None:
-        allowed = set(self.PARAMETER_NAMES)
-        unknown = sorted(set(kwargs) - allowed)
-        if unknown:
-            raise TypeError(f"SoftFruit got unknown parameter(s) {unknown}; allowed: {sorted(allowed)}")
-        variety = kwargs.get("variety", "white_grape")
-        if variety not in VARIETIES:
-            raise ValueError(f"variety must be one of {sorted(VARIETIES)}, got {variety!r}")
-        preset = VARIETIES[variety]
-
-        def pick(key: str, default: Any) -> Any:
-            value = kwargs.get(key)
-            return default if value is None else value
-
-        self.variety: str = variety
-        mesh_file = Path(pick("mesh_file", preset.mesh_file))
+        params = build_dataclass(SoftFruitParams, kwargs, "SoftFruit")
+        preset = asdict(VARIETIES[params.variety])
+        for name in self.PARAMETER_NAMES:  # every parameter becomes an attribute, None resolved to the variety's
+            value = getattr(params, name)
+            setattr(self, name, preset.get(name) if value is None else value)
+        mesh_file = Path(self.mesh_file)
         if not mesh_file.is_absolute() and not mesh_file.is_file():
             try:
                 mesh_file = asset_path("urdf", "fruits", str(mesh_file))  # a bare name means a shipped mesh
             except FileNotFoundError:
                 raise ValueError(f"mesh_file {str(mesh_file)!r} is neither a file nor a mesh in urdf/fruits/") from None
         self.mesh_file: Path = mesh_file
-        self.semi_axes_m: tuple[float, float, float] = self._vector3("semi_axes_m", pick("semi_axes_m",
-                                                                                       preset.semi_axes_m))
-        for axis in self.semi_axes_m:
-            if not _SEMI_AXIS_RANGE_M[0] <= axis <= _SEMI_AXIS_RANGE_M[1]:
-                raise ValueError(f"semi_axes_m must each be in [{_SEMI_AXIS_RANGE_M[0]}, {_SEMI_AXIS_RANGE_M[1]}] m, "
-                                 f"got {self.semi_axes_m}")
-        values = {
-            "mass_kg": pick("mass_kg", preset.mass_kg),
-            "young_modulus_pa": pick("young_modulus_pa", preset.young_modulus_pa),
-            "poisson_ratio": pick("poisson_ratio", preset.poisson_ratio),
-            "damping_s": pick("damping_s", preset.damping_s),
-            "friction": pick("friction", preset.friction),
-            "collision_margin_m": pick("collision_margin_m", 0.001),
-            "detach_force_n": pick("detach_force_n", preset.detach_force_n),
-            "stem_stiffness_n_m": pick("stem_stiffness_n_m", preset.stem_stiffness_n_m),
-            "burst_strain": pick("burst_strain", preset.burst_strain),
-            "pedicel_length_m": pick("pedicel_length_m", 0.010),
-            "pedicel_radius_m": pick("pedicel_radius_m", 0.0008),
-            "branch_radius_m": pick("branch_radius_m", 0.004),
-            "branch_length_m": pick("branch_length_m", 0.08),
-            "success_distance_m": pick("success_distance_m", 0.03),
-            "drop_distance_m": pick("drop_distance_m", 0.03),
-            "position_noise_m": pick("position_noise_m", 0.0),
-        }
-        for key, value in values.items():
-            lo, hi = _RANGES[key]
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-                    or not lo <= value <= hi:
-                raise ValueError(f"{key} must be a number in [{lo}, {hi}], got {value!r}")
-            values[key] = float(value)
-        self.mass_kg = values["mass_kg"]
-        self.young_modulus_pa = values["young_modulus_pa"]
-        self.poisson_ratio = values["poisson_ratio"]
-        self.damping_s = values["damping_s"]
-        self.friction = values["friction"]
-        self.collision_margin_m = values["collision_margin_m"]
-        self.detach_force_n = values["detach_force_n"]
-        self.stem_stiffness_n_m = values["stem_stiffness_n_m"]
-        self.burst_strain = values["burst_strain"]
-        self.pedicel_length_m = values["pedicel_length_m"]
-        self.pedicel_radius_m = values["pedicel_radius_m"]
-        self.branch_radius_m = values["branch_radius_m"]
-        self.branch_length_m = values["branch_length_m"]
-        self.success_distance_m = values["success_distance_m"]
-        self.drop_distance_m = values["drop_distance_m"]
-        self.position_noise_m = values["position_noise_m"]
-        bruise = kwargs.get("bruise_strain")
-        if bruise is not None and (isinstance(bruise, bool) or not isinstance(bruise, (int, float))
-                                   or not 0.0 < bruise < self.burst_strain):
-            raise ValueError(f"bruise_strain must be None or a number in (0, burst_strain={self.burst_strain}), "
-                             f"got {bruise!r}")
-        self.bruise_strain: float | None = None if bruise is None else float(bruise)
-        self.position_m = np.asarray(self._vector3("position_m", pick("position_m", (0.0, 0.0, 0.15))))
-        stem = np.asarray(self._vector3("stem_direction", pick("stem_direction", (0.0, 0.0, -1.0))))
-        if np.linalg.norm(stem) < 1e-9:
-            raise ValueError("stem_direction must be a non-zero vector")
-        self.stem_direction = stem / np.linalg.norm(stem)
+        self.position_m = np.asarray(self.position_m)
+        self.stem_direction = np.asarray(self.stem_direction)
         if not self.mesh_file.is_file():
             raise ValueError(f"mesh_file {str(self.mesh_file)!r} does not exist")
         self.body_id: int = -1
         self._client: BulletClient | None = None
         self._reset_state()
-
-    @staticmethod
-    def _vector3(name: str, value: Any) -> tuple[float, float, float]:
-        try:
-            vec = tuple(float(v) for v in value)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name} must be three numbers, got {value!r}") from None
-        if len(vec) != 3 or not all(math.isfinite(v) for v in vec):
-            raise ValueError(f"{name} must be three finite numbers, got {value!r}")
-        return vec  # type: ignore[return-value]
 
     def _reset_state(self) -> None:
         self.detached = False
@@ -414,10 +355,18 @@ class SoftFruit:
         vtk_path, mesh = _mesh_for(self.mesh_file, self.semi_axes_m)
         mu, lam = _lame_for_bullet(self.young_modulus_pa, self.poisson_ratio)
         with quiet_c_stdout():
+            # The explicit zero mass-spring keeps episodes reproducible. PyBullet's server reads the spring
+            # stiffnesses of every loadSoftBody command (no flag guards them) and adds a spring force if they are > 0,
+            # but pybullet fills them in only with useMassSpring=1; otherwise they are the bytes an earlier command
+            # left in the client's command buffer. After a first episode those are the arm's velocity gains (the Kd
+            # of dofs 9 and 10 of setJointMotorControlArray share their place), so every fruit a later reset spawned
+            # had a 1 N/m spring and the episode differed from the same seed's first (tests/test_determinism.py).
             self.body_id = client.loadSoftBody(
                 str(vtk_path), basePosition=centre.tolist(), mass=self.mass_kg, useNeoHookean=1, NeoHookeanMu=mu,
                 NeoHookeanLambda=lam, NeoHookeanDamping=self.damping_s, useSelfCollision=0, useFaceContact=0,
-                frictionCoeff=self.friction, collisionMargin=self.collision_margin_m)
+                frictionCoeff=self.friction, collisionMargin=self.collision_margin_m, useMassSpring=1,
+                springElasticStiffness=0.0, springDampingStiffness=0.0, useBendingSprings=0,
+                springBendingStiffness=0.0, springDampingAllDirections=0)
         if self.body_id < 0:
             raise RuntimeError(f"loadSoftBody failed for {vtk_path}; is the world a deformable one?")
         # Bound once: on_physics_step reads the mesh every physics step, and BulletClient's attribute lookup costs
@@ -503,6 +452,9 @@ class SoftFruit:
                 self._settled_centre_m = nodes.mean(axis=0)
 
     # ----------------------------------------------------------------------------------------------- accessors
+    def grasped_body(self) -> int:
+        return self.body_id
+
     def grasp_point(self) -> np.ndarray:
         """The fruit centre (current centroid once spawned)."""
         if self._nodes_m is None:

@@ -14,7 +14,7 @@ from collections.abc import Iterable
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
-from vt_gym.bullet import bound
+from vt_gym.sim.client import bound
 
 
 class LinkForces:

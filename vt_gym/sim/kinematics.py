@@ -20,8 +20,7 @@ import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
-from vt_gym.bullet import bound
-from vt_gym.sim.quiet import quiet_c_stdout
+from vt_gym.sim.client import bound, quiet_c_stdout
 
 # Franka Panda joint limits (rad), from the robot's datasheet.
 PANDA_Q_LOW = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])

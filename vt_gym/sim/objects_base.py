@@ -47,7 +47,8 @@ class ObjectStatus:
 class SceneObject(Protocol):
     """One manipulated object; see the module docstring for the call order."""
 
-    body_id: int
+    def grasped_body(self) -> int:
+        """The PyBullet body the fingers act on: its contacts are the grip, its motion the task's progress."""
 
     def spawn(self, client: BulletClient, rng: np.random.Generator) -> None:
         """Create the object (and its socket, branch, ...) in the client's world."""

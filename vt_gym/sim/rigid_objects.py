@@ -8,14 +8,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
-from vt_gym.params import build_dataclass, check_positive, check_range
+from vt_gym.params import Params, build_dataclass, number, vector
+from vt_gym.sim.client import bound
 from vt_gym.sim.objects_base import GripState, ObjectStatus
-from vt_gym.sim.world import bound
 
 HELD_FORCE_N = 0.05  # a finger "holds" when its normal force exceeds this; well below any grip the tasks need
 SATURATION = 0.98  # a holding constraint at 98 % of its force cap is sliding
@@ -56,6 +57,9 @@ class _RigidObject:
         self._unheld_s = 0.0
         self._status = ObjectStatus()
         self._released = False
+
+    def grasped_body(self) -> int:
+        return self.body_id
 
     def position(self) -> np.ndarray:
         return np.array(self._base_pose(self.body_id)[0])
@@ -100,15 +104,29 @@ class _RigidObject:
         return pos
 
 
-def _xy(name: str, value: object) -> tuple[float, float]:
-    """A table position (x, y) in metres, from a tuple or a TOML list."""
-    try:
-        x, y = (float(v) for v in value)  # type: ignore[union-attr]
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be two numbers (x, y) in metres, got {value!r}") from None
-    check_range(f"{name}[0]", x, -0.3, 0.3)
-    check_range(f"{name}[1]", y, -0.3, 0.3)
-    return (x, y)
+# Ranges shared by the rigid objects: sizes within the Franka Hand's 80 mm stroke (datasheet) where they are gripped
+# across, masses up to the Panda's 3 kg payload (datasheet), friction coefficients 0-3 (rubber on rubber ~1-2), break
+# forces up to 1 kN (well beyond the hand's 140 N), lifts and table positions inside the env's workspace (+-0.3 m).
+_MAX_GRIPPED_M = 0.08
+_MAX_PAYLOAD_KG = 3.0
+_MAX_BREAK_FORCE_N = 1000.0
+
+
+def _friction(default: float) -> Any:
+    return number(default, 0.0, 3.0)
+
+
+def _mass(default: float) -> Any:
+    return number(default, 0.0, _MAX_PAYLOAD_KG, low_open=True)
+
+
+def _lift_height() -> Any:
+    return number(0.05, 0.0, 0.3, low_open=True)
+
+
+def _table_position() -> Any:
+    """(x, y) on the table in metres, inside the workspace."""
+    return vector((0.0, 0.0), 2, -0.3, 0.3)
 
 
 def _box(half: tuple[float, float, float], centre: tuple[float, float, float], yaw: float = 0.0) -> dict:
@@ -136,29 +154,23 @@ def _compound(client: BulletClient, boxes: list[dict], rgba: tuple[float, ...]) 
 
 
 @dataclass
-class ConnectorParams:
+class ConnectorParams(Params):
     """A connector plug in a socket. Sizes in metres, forces in newtons; sources in the task specs."""
 
-    width_m: float = 0.008  # across the grip (closing axis, world y)
-    depth_m: float = 0.016  # along world x
-    grip_height_m: float = 0.03  # part above the socket
-    insertion_depth_m: float = 0.01  # pulled out past this: unplugged
-    mass_kg: float = 0.012
-    friction: float = 1.0
-    holding_force_n: float = 12.0
-    ridge_pitch_m: float = 0.002  # 0 = smooth faces
-    ridge_height_m: float = 0.0005
-    socket_height_m: float = 0.04
-    position_m: tuple[float, float] = (0.0, 0.0)
+    width_m: float = number(0.008, 0.0, _MAX_GRIPPED_M, low_open=True)  # across the grip (closing axis, world y)
+    depth_m: float = number(0.016, 0.0, 0.1, low_open=True)  # along world x
+    grip_height_m: float = number(0.03, 0.0, 0.2, low_open=True)  # part above the socket
+    insertion_depth_m: float = number(0.01, 0.0, 0.1, low_open=True)  # pulled out past this: unplugged
+    mass_kg: float = _mass(0.012)
+    friction: float = _friction(1.0)
+    holding_force_n: float = number(12.0, 0.0, 500.0)
+    ridge_pitch_m: float = number(0.002, 0.0, 0.02)  # 0 = smooth faces
+    ridge_height_m: float = number(0.0005, 0.0, 0.003)
+    socket_height_m: float = number(0.04, 0.0, 0.3, low_open=True)
+    position_m: tuple[float, float] = _table_position()
 
     def __post_init__(self) -> None:
-        self.position_m = _xy("position_m", self.position_m)
-        for name in ("width_m", "depth_m", "grip_height_m", "insertion_depth_m", "mass_kg", "socket_height_m"):
-            check_positive(name, getattr(self, name))
-        check_range("friction", self.friction, 0.0, 3.0)
-        check_range("holding_force_n", self.holding_force_n, 0.0, 500.0)
-        check_range("ridge_pitch_m", self.ridge_pitch_m, 0.0, 0.02)
-        check_range("ridge_height_m", self.ridge_height_m, 0.0, 0.003)
+        super().__post_init__()
         if self.ridge_height_m * 2 >= self.width_m:
             raise ValueError(f"ridge_height_m must be below width_m/2={self.width_m / 2}, got {self.ridge_height_m}")
 
@@ -267,22 +279,16 @@ class Connector(_RigidObject):
 
 
 @dataclass
-class EggParams:
+class EggParams(Params):
     """A raw hen's egg standing in an egg cup. Sources in envs/lift_egg.toml."""
 
-    equator_radius_m: float = 0.0215
-    half_length_m: float = 0.0285
-    mass_kg: float = 0.06
-    friction: float = 0.25
-    break_force_n: float = 25.0
-    lift_height_m: float = 0.05
-    position_m: tuple[float, float] = (0.0, 0.0)
-
-    def __post_init__(self) -> None:
-        self.position_m = _xy("position_m", self.position_m)
-        for name in ("equator_radius_m", "half_length_m", "mass_kg", "break_force_n", "lift_height_m"):
-            check_positive(name, getattr(self, name))
-        check_range("friction", self.friction, 0.0, 3.0)
+    equator_radius_m: float = number(0.0215, 0.0, _MAX_GRIPPED_M / 2, low_open=True)
+    half_length_m: float = number(0.0285, 0.0, 0.1, low_open=True)
+    mass_kg: float = _mass(0.06)
+    friction: float = _friction(0.25)
+    break_force_n: float = number(25.0, 0.0, _MAX_BREAK_FORCE_N, low_open=True)
+    lift_height_m: float = _lift_height()
+    position_m: tuple[float, float] = _table_position()
 
 
 def _ellipsoid_mesh(a: float, c: float, n_lat: int = 10, n_lon: int = 16) -> tuple[list[list[float]], list[int]]:
@@ -374,23 +380,16 @@ class Egg(_LiftedObject):
 
 
 @dataclass
-class GlassParams:
+class GlassParams(Params):
     """A thin-walled plastic drinking glass standing on the table. Sources in envs/lift_glass.toml."""
 
-    radius_m: float = 0.03
-    height_m: float = 0.09
-    mass_kg: float = 0.012
-    friction: float = 0.5
-    crush_force_n: float = 5.0
-    lift_height_m: float = 0.05
-    position_m: tuple[float, float] = (0.0, 0.0)
-
-    def __post_init__(self) -> None:
-        self.position_m = _xy("position_m", self.position_m)
-        for name in ("radius_m", "height_m", "mass_kg", "crush_force_n", "lift_height_m"):
-            check_positive(name, getattr(self, name))
-        check_range("friction", self.friction, 0.0, 3.0)
-        check_range("radius_m", self.radius_m, 0.005, 0.039)
+    radius_m: float = number(0.03, 0.005, 0.039)
+    height_m: float = number(0.09, 0.0, 0.3, low_open=True)
+    mass_kg: float = _mass(0.012)
+    friction: float = _friction(0.5)
+    crush_force_n: float = number(5.0, 0.0, _MAX_BREAK_FORCE_N, low_open=True)
+    lift_height_m: float = _lift_height()
+    position_m: tuple[float, float] = _table_position()
 
 
 class Glass(_LiftedObject):

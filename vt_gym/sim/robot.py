@@ -22,9 +22,10 @@ import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
 from vt_gym.assets import asset_path
+from vt_gym.params import Params, number, vector
+from vt_gym.sim.client import bound
 from vt_gym.sim.gravity import LinkForces, weighted_links
 from vt_gym.sim.kinematics import ArmKinematics
-from vt_gym.sim.world import bound
 
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
@@ -42,7 +43,7 @@ FINGER_CENTRING_N_M = 200.0  # weak coupling of the two finger positions: 0.2 N 
 
 
 @dataclass(frozen=True)
-class RobotParams:
+class RobotParams(Params):
     """Physical parameters of the DIGIT gripper; every one can be overridden through gym.make kwargs.
 
     gel_contact_stiffness_n_m: stiffness of the gel per PyBullet contact point (PyBullet applies it at each point
@@ -58,16 +59,21 @@ class RobotParams:
     max_finger_force_n: 70 N, the Franka Hand's continuous grasping force (datasheet).
     max_gripper_speed_m_s: 0.05 m/s width change, the Franka Hand's maximum speed (datasheet 50 mm/s).
     max_ee_speed_m_s: Cartesian speed limit of the end-effector target; 0.1 m/s keeps IK tracking smooth.
+    base_position_m: where the arm stands (world, m); the task objects sit around the origin.
+
+    Ranges: stiffness, damping and friction are non-negative (a stiffness of zero grips nothing); the force and speed
+    limits stop at the Franka's own (datasheet: 140 N maximum grasping force, 0.05 m/s hand, 1.7 m/s Cartesian) with
+    margin for a stronger hand; the base stays within 1.5 m of the workspace centre (the arm reaches 0.855 m).
     """
 
-    gel_contact_stiffness_n_m: float = 5.0e3
-    gel_contact_damping_n_s_m: float = 45.0
-    gel_friction: float = 1.0
-    finger_drive_stiffness_n_m: float = 4000.0
-    max_finger_force_n: float = 70.0
-    max_gripper_speed_m_s: float = 0.05
-    max_ee_speed_m_s: float = 0.1
-    base_position_m: tuple[float, float, float] = (-0.55, 0.0, 0.0)
+    gel_contact_stiffness_n_m: float = number(5.0e3, 0.0, 1e7, low_open=True)
+    gel_contact_damping_n_s_m: float = number(45.0, 0.0, 1e5)
+    gel_friction: float = number(1.0, 0.0, 3.0)
+    finger_drive_stiffness_n_m: float = number(4000.0, 0.0, 1e7, low_open=True)
+    max_finger_force_n: float = number(70.0, 0.0, 500.0, low_open=True)
+    max_gripper_speed_m_s: float = number(0.05, 0.0, 0.5, low_open=True)
+    max_ee_speed_m_s: float = number(0.1, 0.0, 1.7, low_open=True)
+    base_position_m: tuple[float, float, float] = vector((-0.55, 0.0, 0.0), 3, -1.5, 1.5)
 
 
 def _assembled_urdf() -> Path:

@@ -6,9 +6,7 @@ import gymnasium as gym
 
 from vt_gym.tasks import load_task, task_files
 
-ENTRY_POINT = "vt_gym.env:TactileManipulationEnv"
-# Task kinds with their own env class (same spaces; see the module of each).
-ENTRY_POINTS_BY_KIND = {"pick_from_bunch": "vt_gym.bunch_env:PickFromBunchEnv"}
+ENTRY_POINT = "vt_gym.environment.env:TactileManipulationEnv"  # one env class; the task kind picks the Task
 
 
 def register_all() -> list[str]:
@@ -19,7 +17,7 @@ def register_all() -> list[str]:
         if spec.id not in gym.registry:
             gym.register(
                 id=spec.id,
-                entry_point=ENTRY_POINTS_BY_KIND.get(spec.kind, ENTRY_POINT),
+                entry_point=ENTRY_POINT,
                 kwargs={"task": path.stem},
                 max_episode_steps=spec.max_episode_steps,
                 disable_env_checker=False,

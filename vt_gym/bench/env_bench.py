@@ -64,7 +64,7 @@ def bench_env(
 ) -> EnvBenchRow:
     """Run ``seconds`` of simulated time of episodes of ``policy`` (one of POLICIES) and time ``env.step``."""
     import vt_gym  # noqa: F401 - registers the ids
-    from vt_gym.bunch_env import notify_new_target  # the bunch env's next berry, as in the evaluation
+    from vt_gym.policies import notify_subtask_start  # the next berry of the bunch, as in the evaluation
 
     if policy not in POLICIES:
         raise ValueError(f"policy must be one of {POLICIES}, got {policy!r}")
@@ -77,7 +77,7 @@ def bench_env(
         obs, info = env.reset(seed=seed)
         reset_s = time.perf_counter() - t0
         agent = _make_policy(policy, env)
-        notify_new_target(agent, info)
+        notify_subtask_start(agent, info)
         steps_needed = int(round(seconds / env.unwrapped.control_dt))
         wall = 0.0
         for _ in range(steps_needed):
@@ -85,11 +85,11 @@ def bench_env(
             t = time.perf_counter()
             obs, _, terminated, truncated, info = env.step(action)
             wall += time.perf_counter() - t
-            notify_new_target(agent, info)
+            notify_subtask_start(agent, info)
             if terminated or truncated:
                 obs, info = env.reset()
                 agent.reset()
-                notify_new_target(agent, info)
+                notify_subtask_start(agent, info)
         simulated = steps_needed * env.unwrapped.control_dt
         rtf = simulated / wall
         return EnvBenchRow(env_id, tactile, steps_needed / wall, rtf, reset_s, simulated, 1, rtf, rtf, policy)

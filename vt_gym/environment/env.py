@@ -1,0 +1,211 @@
+"""The Gymnasium env of every task: action -> task command -> Cartesian/gripper targets -> scene physics -> sensors.
+
+One env owns one Scene (its PyBullet DIRECT client) and one Task. ``reset`` loads the scene for the episode (soft
+bodies cannot be restored from a saved state) and lets the task place the robot; ``step`` applies one control step
+(one tactile frame). All randomness, the DIGIT noise included, comes from ``self.np_random``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from vt_gym.environment.task import Task
+from vt_gym.sim.robot import MAX_WIDTH_M
+from vt_gym.sim.scene import Scene
+from vt_gym.tasks import TaskSpec, load_task
+
+WORKSPACE_LOW = np.array([-0.3, -0.3, 0.005])
+WORKSPACE_HIGH = np.array([0.3, 0.3, 0.5])
+_WORKSPACE_LOW, _WORKSPACE_HIGH = WORKSPACE_LOW.tolist(), WORKSPACE_HIGH.tolist()
+
+
+def make_task(spec: TaskSpec, **options: Any) -> Task:
+    """The Task class of a spec's kind; ``options`` are task options that are not spec parameters."""
+    if spec.kind == "pick_from_bunch":
+        from vt_gym.environment.bunch_task import PickFromBunchTask
+
+        return PickFromBunchTask(spec, **options)
+    if options:
+        raise TypeError(f"unknown parameter(s) {sorted(options)} for {spec.id}; see task.spec.override_names()")
+    return Task(spec)
+
+
+class TactileManipulationEnv(gym.Env):
+    """A Franka Panda with two DIGIT fingers performing one task of the paper (see envs/*.toml).
+
+    Action ``Box(-1, 1, (4,))``: end-effector displacement (x, y, z) in units of ``max_ee_step_m`` and change of
+    the gripper width target in units of ``max_width_step_m`` (negative closes), per control step.
+    Observation (flat Dict): ``tactile_left``/``tactile_right`` uint8 HxWx3, ``gripper_width`` (measured gel-to-gel
+    distance, m), ``gripper_width_target`` (m), ``ee_position`` (m, world), ``ee_force`` (N, contact force the
+    fingers feel, the simulated counterpart of the Franka's end-effector force estimate).
+    ``grasp_sampler`` (PickGrapeFromBunch-v0 only): any :class:`vt_gym.grasping.GraspSampler` instead of the spec's.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 60}
+
+    def __init__(self, task: str | TaskSpec = "lift_egg", render_mode: str | None = None,
+                 grasp_sampler: Any = None, **overrides: Any) -> None:
+        spec = task if isinstance(task, TaskSpec) else load_task(task)
+        spec = spec.with_overrides(**overrides)
+        self.task = make_task(spec, **({} if grasp_sampler is None else {"grasp_sampler": grasp_sampler}))
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.render_mode = render_mode
+        self.control_dt = spec.control_dt
+        if not 1.0 / 240.0 - 1e-9 <= self.control_dt <= 0.1:
+            raise ValueError(
+                f"control step time_step_s * substeps = {self.control_dt} s must lie in [1/240, 0.1] s "
+                "(one tactile frame; the DIGIT runs at 60 or 30 fps)"
+            )
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.control_dt)}
+        self.max_ee_step_m = spec.robot.max_ee_speed_m_s * self.control_dt
+        self.max_width_step_m = spec.robot.max_gripper_speed_m_s * self.control_dt
+        tactile = spec.tactile_spec  # validated at make time, whether the DIGITs are on or not
+        self._tactile_enabled = tactile.enabled
+        self.tactile_size = (tactile.width, tactile.height)
+        self._tactile_config = tactile.digit_kwargs()
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
+        self.observation_space = spaces.Dict(self._observation_spaces())
+        self.scene = Scene(spec.physics, spec.robot)
+        self._closed = False
+        self._loaded = False
+        self.sensors: list = []
+        self._last_obs: dict[str, np.ndarray] | None = None
+
+    # ------------------------------------------------------------------ spaces
+    def _observation_spaces(self) -> dict[str, spaces.Space]:
+        w, h = self.tactile_size
+        out: dict[str, spaces.Space] = {}
+        if self._tactile_enabled:
+            for side in ("left", "right"):
+                out[f"tactile_{side}"] = spaces.Box(0, 255, shape=(h, w, 3), dtype=np.uint8)
+        out["gripper_width"] = spaces.Box(0.0, MAX_WIDTH_M, shape=(1,), dtype=np.float32)
+        out["gripper_width_target"] = spaces.Box(0.0, MAX_WIDTH_M, shape=(1,), dtype=np.float32)
+        out["ee_position"] = spaces.Box(-2.0, 2.0, shape=(3,), dtype=np.float32)
+        out["ee_force"] = spaces.Box(-1000.0, 1000.0, shape=(3,), dtype=np.float32)
+        return out
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self._check_open()
+        scene = self.scene
+        scene.load(self.task.make_object(), self.np_random)
+        self._t = 0.0
+        self._steps = 0
+        self._progress_m = 0.0
+        events = self.task.initialize_episode(scene, self.np_random)
+        self.sensors = self._make_sensors() if self._tactile_enabled else []
+        self._loaded = True
+        obs = self._observe()
+        return obs, self._info(scene.object_status(), events, overridden=False)
+
+    def _make_sensors(self) -> list:
+        w, h = self.tactile_size
+        seeds = [int(self.np_random.integers(0, 2**63 - 1)) for _ in self.scene.gel_links()]
+        return self.scene.make_tactile_sensors(w, h, seeds, self._tactile_config)
+
+    def step(self, action):
+        self._check_open()
+        if not self._loaded:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (4,):
+            raise ValueError(f"action must have shape (4,) = (dx, dy, dz, dwidth) in [-1, 1], got shape {a.shape}")
+        values = a.tolist()
+        if not all(map(math.isfinite, values)):
+            raise ValueError(f"action must be finite (no NaN or inf), got {values}")
+        # Plain floats: NumPy's per-call cost on 4 numbers would be a few percent of a step.
+        scene, task = self.scene, self.task
+        command, overridden = task.command(scene, tuple(min(max(v, -1.0), 1.0) for v in values))
+        dx, dy, dz, dw = command
+        robot = scene.robot
+        step = self.max_ee_step_m
+        robot.ee_target_m = np.array([min(max(t + d * step, lo), hi) for t, d, lo, hi in zip(
+            robot.ee_target_m.tolist(), (dx, dy, dz), _WORKSPACE_LOW, _WORKSPACE_HIGH)])
+        robot.width_target_m = min(max(robot.width_target_m + dw * self.max_width_step_m, 0.0), MAX_WIDTH_M)
+        before = scene.object_position_m()
+        scene.step()
+        self._t += self.control_dt
+        self._steps += 1
+        status = scene.object_status()
+        unstable = bool(status.unstable or scene.unstable)
+        after = scene.object_position_m()
+        progress = sum((b - a) * d for a, b, d in zip(before, after, task.motion_direction))
+        self._progress_m = progress if math.isfinite(progress) and not unstable else 0.0
+        # The observation is the state at the end of the step's physics (before a task's teleport, e.g. the bunch's
+        # next pre-approach pose). After a blow-up the last good observation is returned rather than NaN garbage.
+        obs = {k: v.copy() for k, v in self._last_obs.items()} if unstable else self._observe()
+        result = task.after_step(scene, self._t, status, unstable, self._progress_m, self._gels_touched())
+        info = self._info(status, result.events, overridden)
+        return obs, result.reward, result.terminated, False, info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        self._check_open()
+        target = self.scene.grasp_point_m() if self._loaded else np.zeros(3)
+        return self.scene.render(target)
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            self.scene.close()
+
+    # ------------------------------------------------------------------ internals
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError("this env has been closed")
+
+    def _observe(self) -> dict[str, np.ndarray]:
+        scene = self.scene
+        obs: dict[str, np.ndarray] = {}
+        for side, sensor in zip(("left", "right"), self.sensors):
+            obs[f"tactile_{side}"] = sensor.render().rgb
+        obs["gripper_width"] = np.array([scene.width_m], dtype=np.float32)
+        obs["gripper_width_target"] = np.array([scene.robot.width_target_m], dtype=np.float32)
+        obs["ee_position"] = np.array(scene.ee_position_m, dtype=np.float32)
+        obs["ee_force"] = np.minimum(np.maximum(scene.ee_force_n, -1000.0), 1000.0).astype(np.float32)
+        self._last_obs = obs
+        return obs
+
+    def _gels_touched(self) -> tuple[bool, ...] | None:
+        """Per finger, whether its gel is indented by the grasped object this frame (None without DIGITs)."""
+        if not self.sensors:
+            return None
+        body = self.scene.object.grasped_body()
+        return tuple(body in sensor.last_frame.bodies for sensor in self.sensors)
+
+    def compression_pct(self) -> float:
+        """100 (w_grip - w_now) / w_grip for the current subtask (vt_gym.environment.grasp_events)."""
+        return self.task.compression_pct(self.scene.width_m)
+
+    def _info(self, status, events: list[dict[str, Any]], overridden: bool) -> dict[str, Any]:
+        scene = self.scene
+        unstable_cause = scene.unstable_cause
+        if not unstable_cause and status.unstable:
+            unstable_cause = getattr(scene.object, "unstable_cause", "") or "object state not finite"
+        info = {
+            "time_s": self._t,
+            "gripper_width_m": scene.width_m,
+            "gripper_width_target_m": scene.robot.width_target_m,
+            "finger_normal_forces_n": scene.grip.normal_forces_n.copy(),
+            "squeeze_force_n": status.squeeze_force_n,
+            "peak_squeeze_force_n": status.peak_squeeze_force_n,
+            "ee_force_norm_n": float(np.linalg.norm(scene.ee_force_n)),
+            "damaged": bool(status.damaged),
+            "damage_cause": status.damage_cause,
+            "dropped": bool(status.dropped),
+            "unstable": bool(status.unstable or scene.unstable),
+            "unstable_cause": unstable_cause,
+            "object": dict(status.extra),
+            "events": events,
+            "action_overridden": overridden,
+        }
+        info.update(self.task.info(scene, status))
+        return info

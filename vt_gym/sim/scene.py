@@ -1,0 +1,188 @@
+"""The physical world of one env: its PyBullet client, the robot, the task's object, and the physics substep loop.
+
+Everything above the scene (the env, the tasks, the policies, the evaluation) reads the world through it: named
+readings (gripper width, finger forces, object position) instead of raw body ids and PyBullet calls. The scene's parts
+(robot, objects, gravity) and the DIGIT's geometry layer are the only other code that talks to PyBullet.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from vt_gym.grasping.camera import DepthCamera
+from vt_gym.sim.client import PhysicsConfig, bound, build_world, make_client
+from vt_gym.sim.gravity import LinkForces, object_weights
+from vt_gym.sim.kinematics import ArmKinematics
+from vt_gym.sim.objects_base import GripState, ObjectStatus, SceneObject
+from vt_gym.sim.robot import PandaDigit, RobotParams, RobotReading
+
+SETTLE_S = 0.25  # physics time before each episode for the object to settle on its support
+MAX_ROBOT_SPEED_M_S = 2.0  # a finger or the hand faster than this means the simulation blew up
+
+SubstepHook = Callable[[GripState, float], None]
+
+
+class Scene:
+    """One PyBullet DIRECT client (never the global module state) with a Panda + DIGIT hand and one task object.
+
+    ``load`` builds the world for an episode; ``step`` runs one control step of physics substeps. Per substep, in
+    this order: the gripper drive, the objects' weights (rigid worlds), one physics step, the grip measurement, the
+    object's events, then every hook added with ``add_substep_hook`` (called with the grip and the substep's dt).
+    """
+
+    def __init__(self, physics: PhysicsConfig, robot_params: RobotParams) -> None:
+        self.physics = physics
+        self.robot_params = robot_params
+        self.client = make_client(physics)
+        self._step_simulation = bound(self.client, "stepSimulation")
+        self._base_pose = bound(self.client, "getBasePositionAndOrientation")
+        self._kinematics: ArmKinematics | None = None  # the arm's kinematic twin, kept across episodes
+        self._weights: LinkForces | None = None
+        self._hooks: list[SubstepHook] = []
+        self.robot: PandaDigit | None = None
+        self.object: SceneObject | None = None
+        self.unstable_cause = ""
+        self._closed = False
+
+    # ------------------------------------------------------------------ building
+    def load(self, obj: SceneObject, rng: np.random.Generator) -> None:
+        """An empty world with ``obj`` spawned and settled, and the robot loaded (placed by the task afterwards)."""
+        build_world(self.client, self.physics)
+        self._hooks = []
+        self.object = obj
+        obj.spawn(self.client, rng)
+        self._settle()
+        self.robot = PandaDigit(self.client, self.robot_params, self.physics.time_step_s, self._kinematics)
+        self._kinematics = self.robot.kinematics
+        self._weights = self._weights_as_forces()
+        self.unstable_cause = ""
+
+    def _settle(self) -> None:
+        """Let the object come to rest on its support before the robot arrives and the episode's clock starts."""
+        for _ in range(int(round(SETTLE_S / self.physics.time_step_s))):
+            self._step_simulation()
+        mark_rest = getattr(self.object, "mark_rest", None)
+        if mark_rest is not None:
+            mark_rest()
+
+    def _weights_as_forces(self) -> LinkForces | None:
+        """In a rigid world: zero gravity, the objects' weights as forces, no compensation needed for the robot.
+
+        The same physics as gravity plus the robot's compensation, for a fifth of a rigid task's Python time
+        (vt_gym.sim.gravity). A deformable world keeps its gravity (FEM nodes take no per-node forces).
+        """
+        if self.physics.deformable:
+            return None
+        weights = object_weights(self.client, [self.robot.body_id], self.physics.gravity_m_s2)
+        self.client.setGravity(0.0, 0.0, 0.0)
+        self.robot.gravity_compensation = None
+        return weights
+
+    def add_substep_hook(self, hook: SubstepHook) -> None:
+        """Call ``hook(grip, dt)`` after every physics substep of this episode (cleared by the next ``load``)."""
+        self._hooks.append(hook)
+
+    def start_episode(self) -> None:
+        """Take the first readings once the task has placed the robot (observation and info of ``reset``)."""
+        self._read_robot()
+        self.grip = self._measure_grip()
+        self.ee_force_n = np.zeros(3)
+
+    # ------------------------------------------------------------------ stepping
+    def step(self) -> None:
+        """One control step: ``physics.substeps`` physics steps with the gripper drive and the object's events."""
+        robot, obj, weights, hooks = self.robot, self.object, self._weights, self._hooks
+        robot.command_arm()
+        dt = self.physics.time_step_s
+        step_simulation = self._step_simulation
+        for _ in range(self.physics.substeps):
+            robot.drive_gripper()
+            if weights is not None:
+                weights.apply()
+            step_simulation()
+            self.grip = grip = self._measure_grip()
+            obj.on_physics_step(grip, dt)
+            for hook in hooks:
+                hook(grip, dt)
+        self._read_robot()
+        self._check_unstable()
+
+    def _measure_grip(self) -> GripState:
+        """Contact forces every substep (the break tests need their peaks); finger geometry once per control step."""
+        normal, total = self.robot.finger_contact(self.object.grasped_body())
+        self.ee_force_n = total
+        return GripState(normal, self._closing_axis, self._finger_positions)
+
+    def _read_robot(self) -> None:
+        """The robot's measurements of this control step (read by the task, the observation and the info)."""
+        self.reading = reading = self.robot.read()
+        self.width_m = reading.width_m
+        (lx, ly, lz), (rx, ry, rz) = p_left, p_right = reading.gel_positions_m
+        ax, ay, az = rx - lx, ry - ly, rz - lz
+        norm = math.sqrt(ax * ax + ay * ay + az * az)
+        self._closing_axis = np.array([ax / norm, ay / norm, az / norm]) if norm > 1e-9 else np.array([0.0, 1.0, 0.0])
+        self._finger_positions = np.array([p_left, p_right])
+
+    def _check_unstable(self) -> None:
+        """NaN or runaway velocities of the robot mark the scene unstable instead of returning garbage."""
+        r: RobotReading = self.reading
+        speeds = [abs(v) for v in (*r.hand_velocity_m_s, *r.finger_velocities_m_s)]
+        values = [*r.finger_positions_m, *speeds, *r.gel_positions_m[0], *r.gel_positions_m[1]]
+        # max() and comparisons let NaN through; math.isfinite does not
+        if not all(map(math.isfinite, values)) or max(speeds) > MAX_ROBOT_SPEED_M_S:
+            self.unstable_cause = self.unstable_cause or "robot state not finite or moving implausibly fast"
+        elif not all(map(math.isfinite, self.grip.normal_forces_n.tolist())):
+            self.unstable_cause = self.unstable_cause or "contact force not finite"
+
+    # ------------------------------------------------------------------ readings
+    @property
+    def unstable(self) -> bool:
+        return bool(self.unstable_cause)
+
+    def object_status(self) -> ObjectStatus:
+        return self.object.status()
+
+    def object_position_m(self) -> tuple[float, float, float]:
+        """World position of the manipulated body's base (plain floats: read twice per control step)."""
+        return self._base_pose(self.object.grasped_body())[0]
+
+    def grasp_point_m(self) -> np.ndarray:
+        return self.object.grasp_point()
+
+    @property
+    def ee_position_m(self) -> tuple[float, float, float]:
+        return self.reading.ee_position_m
+
+    def gel_links(self) -> Sequence[int]:
+        return self.robot.gel_links
+
+    def make_tactile_sensors(self, width: int, height: int, seeds: Sequence[int], config: dict) -> list:
+        """One DIGIT per gel link of the hand, each with its own noise seed."""
+        from vt_gym.tactile import DigitSensor
+
+        return [DigitSensor(self.client, self.robot.body_id, link, width=width, height=height, seed=seed, **config)
+                for link, seed in zip(self.robot.gel_links, seeds)]
+
+    def depth_camera(self, eye_m: Sequence[float], look_at_m: Sequence[float], **intrinsics: float) -> DepthCamera:
+        """An RGB-D camera in this world (the grasp pipeline's; ``intrinsics`` as ``DepthCamera``'s keywords)."""
+        return DepthCamera(self.client, tuple(eye_m), tuple(look_at_m), **intrinsics)
+
+    def render(self, target_m: np.ndarray) -> np.ndarray:
+        """An RGB view of the workspace (TinyRenderer) looking at ``target_m``."""
+        from vt_gym.grasping.scene_view import render_scene
+
+        return render_scene(self.client, target_m)
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        if self._kinematics is not None:
+            self._kinematics.close()
+        try:
+            self.client.disconnect()
+        except Exception:  # noqa: BLE001 - already gone
+            pass
