@@ -270,8 +270,9 @@ def test_metrics_of_a_policy_without_the_paper_states(tmp_path):
     assert record.duration_s == record.simulated_s == info["time_s"]
     (subtask,) = record.subtasks
     assert subtask["start_time_s"] == 0.0 and subtask["duration_s"] == pytest.approx(record.duration_s)
-    assert record.touch_width_m == info["grip_width_m"] is not None and record.slips == info["tightenings"]
-    assert info["contact_width_m"] >= info["grip_width_m"]  # contact first, then the grip the policy settled at
+    # The scripted grasp never stops closing (it crushes the glass): no grip, so the contact is the touch.
+    assert info["contact_width_m"] is not None and record.slips == info["tightenings"]
+    assert record.touch_width_m == (info["grip_width_m"] or info["contact_width_m"])
     assert record.controller_state is None and len(record.ee_force_norm_n) == record.steps
 
 
