@@ -158,19 +158,6 @@ class TaskSpec(Params):
         object.__setattr__(self, "tactile", {name: tactile.value(name) for name in self.tactile})
         self.make_object()  # validates the object's parameters now, not at the first reset
 
-    # Attributes the rule-based controller reads (env.unwrapped.task.*).
-    @property
-    def motion_direction(self) -> tuple[float, float, float]:
-        return self.motion.direction
-
-    @property
-    def motion_speed_m_s(self) -> float:
-        return self.motion.speed_m_s
-
-    @property
-    def reverse_on_slip(self) -> bool:
-        return self.motion.reverse_on_slip
-
     @property
     def control_dt(self) -> float:
         return self.physics.time_step_s * self.physics.substeps

@@ -26,13 +26,12 @@ unstable simulation, or when no reachable collision-free grasp is left (``info["
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from vt_gym.environment.grasp_events import SubtaskRecord
-from vt_gym.environment.task import Command, StepResult, Task, _outcome
+from vt_gym.environment.task import Command, Task
 from vt_gym.grasping.camera import DepthCamera
 from vt_gym.grasping.pipeline import GraspPlan, hand_orientations, plan_grasp
 from vt_gym.grasping.sampler import AntipodalSphereSampler, GraspSampler
@@ -163,16 +162,14 @@ class PickFromBunchTask(Task):
         step_m = self._approach_step_m()
         move = delta / dist * min(dist, step_m) if dist > 1e-12 else np.zeros(3)
         self._approach_dist = dist
-        max_ee_step_m = scene.robot_params.max_ee_speed_m_s * self.control_dt
-        dx, dy, dz = (move / max_ee_step_m).tolist()
+        dx, dy, dz = (move / self.max_ee_step_m).tolist()
         return (dx, dy, dz, 0.0), True
 
-    def after_step(self, scene: Scene, time_s: float, status: ObjectStatus, unstable: bool, progress_m: float,
-                   gels_touched: Sequence[bool] | None = None) -> StepResult:
-        events = self._grasp_events(scene, time_s, gels_touched)
-        self._last_compression_pct = self.compression_pct(scene.width_m)
-        outcome = _outcome(status, unstable)
-        if self.phase == "approach" and not outcome:
+    def _advance(self, scene: Scene, time_s: float, outcome: str, events: list[dict[str, Any]]) -> str:
+        """Approach -> manipulate once the hand has arrived; release and plan the next berry once one is picked."""
+        if outcome:
+            return outcome
+        if self.phase == "approach":
             self._approach_steps += 1
             arrived = np.linalg.norm(scene.robot.ee_position_m() - self.plans[-1].chosen.center_m)
             if self._approach_dist < 1e-12 and arrived < ARRIVAL_TOLERANCE_M:
@@ -181,37 +178,27 @@ class PickFromBunchTask(Task):
                 self.phase = "manipulate"
                 events.append(self._start_subtask(scene, self._next, time_s))
                 self._next += 1
-        elif self.phase == "manipulate" and not outcome and self.bunch.target_succeeded():
-            events.append(self._finish_berry("success", time_s))
+        elif self.phase == "manipulate" and self.bunch.target_succeeded():
+            events.append(self._end_subtask("success", time_s))
             if self._next >= len(self.subtasks):
-                outcome = "success"
-            else:
-                self.phase = "release"
-                self.bunch.release_target()
-                self._plan_next(scene)
-        if outcome and self.current is not None:
-            events.append(self._finish_berry(outcome, time_s))
-        if outcome:
-            self.termination_cause = outcome
-        elif self.pipeline_failure:
-            outcome = self.termination_cause = "failed"
-        terminated = bool(outcome)
-        return StepResult(terminated, self.reward(progress_m, terminated, status), events)
+                return "success"
+            self.phase = "release"
+            self.bunch.release_target()
+            self._plan_next(scene)
+        return "failed" if self.pipeline_failure else ""
 
-    def _finish_berry(self, outcome: str, time_s: float) -> dict[str, Any]:
-        """End the berry's subtask with what the bunch measured of it and the grasp that was used."""
-        record, plan = self.current, self.plans[-1]
-        target = self.bunch.target
+    def _subtask_extras(self) -> dict[str, Any]:
+        """What the bunch measured of the berry and the grasp that was used."""
+        plan, target = self.plans[-1], self.bunch.target
         grasp = plan.chosen
-        record.extra.update({
+        return {
             "berry": self.bunch.target_index,
             "peak_compression_strain": target.peak_compression_strain,
             "peak_stem_tension_n": target.peak_stem_tension_n,
             "peak_squeeze_force_n": target.peak_squeeze_force_n,
             "grasp_score": None if grasp is None else grasp.score,
             "grasp_angle_deg": None if grasp is None else grasp.angle_to_deg(plan.reference_approach),
-        })
-        return self._end_subtask(outcome, time_s)
+        }
 
     # ------------------------------------------------------------------ info
     def info(self, scene: Scene, status: ObjectStatus) -> dict[str, Any]:

@@ -15,6 +15,7 @@ import numpy as np
 from gymnasium import spaces
 
 from vt_gym.environment.task import Task
+from vt_gym.sim.objects_base import ObjectStatus
 from vt_gym.sim.robot import MAX_WIDTH_M
 from vt_gym.sim.scene import Scene
 from vt_gym.tasks import TaskSpec, load_task
@@ -63,8 +64,8 @@ class TactileManipulationEnv(gym.Env):
                 "(one tactile frame; the DIGIT runs at 60 or 30 fps)"
             )
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.control_dt)}
-        self.max_ee_step_m = spec.robot.max_ee_speed_m_s * self.control_dt
-        self.max_width_step_m = spec.robot.max_gripper_speed_m_s * self.control_dt
+        self.max_ee_step_m = self.task.max_ee_step_m
+        self.max_width_step_m = self.task.max_width_step_m
         tactile = spec.tactile_spec  # validated at make time, whether the DIGITs are on or not
         self._tactile_enabled = tactile.enabled
         self.tactile_size = (tactile.width, tactile.height)
@@ -97,13 +98,12 @@ class TactileManipulationEnv(gym.Env):
         scene = self.scene
         scene.load(self.task.make_object(), self.np_random)
         self._t = 0.0
-        self._steps = 0
-        self._progress_m = 0.0
         events = self.task.initialize_episode(scene, self.np_random)
         self.sensors = self._make_sensors() if self._tactile_enabled else []
         self._loaded = True
         obs = self._observe()
-        return obs, self._info(scene.object_status(), events, overridden=False)
+        status = scene.object_status()
+        return obs, self._info(status, scene.instability(status), events, overridden=False)
 
     def _make_sensors(self) -> list:
         w, h = self.tactile_size
@@ -132,17 +132,17 @@ class TactileManipulationEnv(gym.Env):
         before = scene.object_position_m()
         scene.step()
         self._t += self.control_dt
-        self._steps += 1
         status = scene.object_status()
-        unstable = bool(status.unstable or scene.unstable)
+        unstable_cause = scene.instability(status)
+        unstable = bool(unstable_cause)
         after = scene.object_position_m()
         progress = sum((b - a) * d for a, b, d in zip(before, after, task.motion_direction))
-        self._progress_m = progress if math.isfinite(progress) and not unstable else 0.0
+        progress_m = progress if math.isfinite(progress) and not unstable else 0.0
         # The observation is the state at the end of the step's physics (before a task's teleport, e.g. the bunch's
         # next pre-approach pose). After a blow-up the last good observation is returned rather than NaN garbage.
         obs = {k: v.copy() for k, v in self._last_obs.items()} if unstable else self._observe()
-        result = task.after_step(scene, self._t, status, unstable, self._progress_m, self._gels_touched())
-        info = self._info(status, result.events, overridden)
+        result = task.after_step(scene, self._t, status, unstable, progress_m, self._gels_touched())
+        info = self._info(status, unstable_cause, result.events, overridden)
         return obs, result.reward, result.terminated, False, info
 
     def render(self):
@@ -181,15 +181,9 @@ class TactileManipulationEnv(gym.Env):
         body = self.scene.object.grasped_body()
         return tuple(body in sensor.last_frame.bodies for sensor in self.sensors)
 
-    def compression_pct(self) -> float:
-        """100 (w_grip - w_now) / w_grip for the current subtask (vt_gym.environment.grasp_events)."""
-        return self.task.compression_pct(self.scene.width_m)
-
-    def _info(self, status, events: list[dict[str, Any]], overridden: bool) -> dict[str, Any]:
+    def _info(self, status: ObjectStatus, unstable_cause: str, events: list[dict[str, Any]],
+              overridden: bool) -> dict[str, Any]:
         scene = self.scene
-        unstable_cause = scene.unstable_cause
-        if not unstable_cause and status.unstable:
-            unstable_cause = getattr(scene.object, "unstable_cause", "") or "object state not finite"
         info = {
             "time_s": self._t,
             "gripper_width_m": scene.width_m,
@@ -201,7 +195,7 @@ class TactileManipulationEnv(gym.Env):
             "damaged": bool(status.damaged),
             "damage_cause": status.damage_cause,
             "dropped": bool(status.dropped),
-            "unstable": bool(status.unstable or scene.unstable),
+            "unstable": bool(unstable_cause),
             "unstable_cause": unstable_cause,
             "object": dict(status.extra),
             "events": events,

@@ -45,8 +45,17 @@ class SubtaskRecord:
             return None
         return self.end_time_s - self.start_time_s
 
+    @property
+    def touch_width_m(self) -> float | None:
+        """The reference of % compression: the grip, or the contact for a policy that never stopped closing."""
+        return self.contact_width_m if self.grip_width_m is None else self.grip_width_m
+
+    @property
+    def touch_time_s(self) -> float | None:
+        return self.contact_time_s if self.grip_time_s is None else self.grip_time_s
+
     def compression_pct(self, width_m: float | None = None) -> float | None:
-        reference = self.grip_width_m or self.contact_width_m
+        reference = self.touch_width_m
         width = self.final_width_m if width_m is None else width_m
         if not reference or width is None:
             return None
@@ -58,6 +67,7 @@ class SubtaskRecord:
             "start_time_s": self.start_time_s, "end_time_s": self.end_time_s, "duration_s": self.duration_s,
             "contact_time_s": self.contact_time_s, "contact_width_m": self.contact_width_m,
             "grip_time_s": self.grip_time_s, "grip_width_m": self.grip_width_m, "final_width_m": self.final_width_m,
+            "touch_time_s": self.touch_time_s, "touch_width_m": self.touch_width_m,
             "compression_pct": self.compression_pct(), "tightenings": self.tightenings, **self.extra,
         }
 

@@ -43,6 +43,9 @@ class Task:
     def __init__(self, spec: TaskSpec) -> None:
         self.spec = spec
         self.control_dt = spec.control_dt
+        # What one unit of the action moves per control step (the env's action scaling and a scripted phase's).
+        self.max_ee_step_m = spec.robot.max_ee_speed_m_s * self.control_dt
+        self.max_width_step_m = spec.robot.max_gripper_speed_m_s * self.control_dt
 
     # The manipulation motion of the paper's state 4, which the rule-based controller reads.
     @property
@@ -91,8 +94,13 @@ class Task:
         record = self.current
         assert record is not None
         record.end_time_s, record.outcome = time_s, outcome
+        record.extra.update(self._subtask_extras())
         self.current, self._tracker = None, None
         return _event("subtask_end", record, time_s, outcome=outcome)
+
+    def _subtask_extras(self) -> dict[str, Any]:
+        """What a task adds to the record of the subtask that is ending (the bunch: the berry and its grasp)."""
+        return {}
 
     def command(self, scene: Scene, command: Command) -> tuple[Command, bool]:
         """The command the robot executes this step, and whether the task replaced the policy's."""
@@ -106,12 +114,18 @@ class Task:
         """
         events = self._grasp_events(scene, time_s, gels_touched)
         self._last_compression_pct = self.compression_pct(scene.width_m)
-        outcome = _outcome(status, unstable)
+        outcome = self._advance(scene, time_s, _outcome(status, unstable), events)
         if outcome and self.current is not None:  # (a caller may step on after the end: nothing more happens)
             events.append(self._end_subtask(outcome, time_s))
-            self.termination_cause = outcome
+        if outcome:
+            self.termination_cause = self.termination_cause or outcome
         terminated = bool(outcome)
         return StepResult(terminated, self.reward(progress_m, terminated, status), events)
+
+    def _advance(self, scene: Scene, time_s: float, outcome: str, events: list[dict[str, Any]]) -> str:
+        """A multi-subtask task's phase changes this step (appending their events); returns why the episode ends
+        ('' if it goes on). ``outcome``: the object's and the scene's verdict (damage, drop, instability, success)."""
+        return outcome
 
     def _grasp_events(self, scene: Scene, time_s: float, gels_touched: Sequence[bool] | None) -> list[dict[str, Any]]:
         if self._tracker is None:

@@ -155,18 +155,13 @@ def subtask_metrics(subtasks: Sequence[Mapping[str, Any]], episode_end_s: float)
             "index": s["index"], "name": s["name"], "outcome": s["outcome"], "success": bool(s["success"]),
             "start_time_s": s.get("start_time_s"), "duration_s": end - s["start_time_s"] if started else None,
             "compression_pct": s.get("compression_pct"), "slips": int(s.get("tightenings", 0)),
-            # The reference of % compression: the grip, or the contact for a policy that never stopped closing.
-            "touch_width_m": _first_set(s.get("grip_width_m"), s.get("contact_width_m")),
-            "touch_time_s": _first_set(s.get("grip_time_s"), s.get("contact_time_s")),
+            "touch_width_m": s.get("touch_width_m"), "touch_time_s": s.get("touch_time_s"),  # grip, else contact
             "contact_width_m": s.get("contact_width_m"), "final_width_m": s.get("final_width_m"), **extra,
         })
     return out
 
 
-def _first_set(*values: Any) -> Any:
-    return next((v for v in values if v is not None), None)
-
-
 _SUBTASK_FIELDS = frozenset((
     "index", "name", "outcome", "success", "start_time_s", "end_time_s", "duration_s", "contact_time_s",
-    "contact_width_m", "grip_time_s", "grip_width_m", "final_width_m", "compression_pct", "tightenings"))
+    "contact_width_m", "grip_time_s", "grip_width_m", "final_width_m", "compression_pct", "tightenings",
+    "touch_time_s", "touch_width_m"))

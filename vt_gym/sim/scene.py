@@ -138,9 +138,11 @@ class Scene:
             self.unstable_cause = self.unstable_cause or "contact force not finite"
 
     # ------------------------------------------------------------------ readings
-    @property
-    def unstable(self) -> bool:
-        return bool(self.unstable_cause)
+    def instability(self, status: ObjectStatus) -> str:
+        """Why the world is unstable this step ('' if it is not): the robot's state first, then the object's."""
+        if self.unstable_cause or not status.unstable:
+            return self.unstable_cause
+        return getattr(self.object, "unstable_cause", "") or "object state not finite"
 
     def object_status(self) -> ObjectStatus:
         return self.object.status()
