@@ -239,3 +239,17 @@ def test_close_twice_is_fine():
     env.reset(seed=0)
     env.close()
     env.close()
+
+
+def test_every_task_ends_on_a_named_object_event():
+    """Objects report physical events; the Task maps its kind to the one that completes it (the bunch by phases)."""
+    from dataclasses import fields
+
+    from vt_gym.environment.task import GOAL_EVENTS
+    from vt_gym.sim.objects_base import ObjectStatus
+    from vt_gym.tasks import KINDS
+
+    events = {f.name for f in fields(ObjectStatus) if f.type in (bool, "bool")}
+    assert set(GOAL_EVENTS) == set(KINDS) - {"pick_from_bunch"}
+    assert set(GOAL_EVENTS.values()) <= events
+    assert "success" not in events  # success is the task's verdict, not an object's

@@ -209,7 +209,7 @@ def test_firm_grip_pull_detaches_the_grape(rig_factory, variety: str) -> None:
     status = rig.fruit.status()
     assert status.extra["detached"] == 1.0
     assert status.extra["peak_stem_tension_n"] >= rig.fruit.detach_force_n
-    assert status.success and status.extra["held"] == 1.0
+    assert status.carried and status.extra["held"] == 1.0
     assert rig.fruit.grasp_point()[2] - rest_z > 0.03
     assert not status.damaged and not status.unstable and not status.dropped
 
@@ -223,7 +223,7 @@ def test_loose_grip_slips_and_the_grape_stays_on_its_stem(rig_factory) -> None:
     assert status.extra["detached"] == 0.0
     assert status.extra["peak_stem_tension_n"] < rig.fruit.detach_force_n
     assert np.linalg.norm(rig.fruit.grasp_point() - start) < 0.005
-    assert not status.success
+    assert not status.carried
     assert not status.unstable
 
 
@@ -242,7 +242,7 @@ def test_tomato_detaches_with_a_firm_grip(rig_factory) -> None:
     rig.move(gap_m=rig.half_width_m - 0.004, duration_s=1.0)
     rig.move(dz_m=0.04, duration_s=4.0)
     status = rig.fruit.status()
-    assert status.extra["detached"] == 1.0 and status.success
+    assert status.extra["detached"] == 1.0 and status.carried
     assert not status.damaged and not status.unstable
 
 

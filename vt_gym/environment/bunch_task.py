@@ -178,7 +178,7 @@ class PickFromBunchTask(Task):
                 self.phase = "manipulate"
                 events.append(self._start_subtask(scene, self._next, time_s))
                 self._next += 1
-        elif self.phase == "manipulate" and self.bunch.target_succeeded():
+        elif self.phase == "manipulate" and self.bunch.target_carried():
             events.append(self._end_subtask("success", time_s))
             if self._next >= len(self.subtasks):
                 return "success"

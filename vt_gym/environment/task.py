@@ -19,6 +19,10 @@ from vt_gym.sim.objects_base import ObjectStatus, SceneObject
 from vt_gym.sim.scene import Scene
 from vt_gym.tasks import TaskSpec
 
+# Which of the object's events (ObjectStatus) completes a task of each kind. The bunch has none: its task ends after
+# its last berry is carried (vt_gym.environment.bunch_task).
+GOAL_EVENTS = {"unplug": "unplugged", "lift": "lifted", "detach": "carried"}
+
 Command = tuple[float, float, float, float]  # (dx, dy, dz, dwidth) in [-1, 1], as the action
 
 
@@ -42,6 +46,8 @@ class Task:
 
     def __init__(self, spec: TaskSpec) -> None:
         self.spec = spec
+        # The object's event that completes the task (a field of ObjectStatus); '' if the task decides by phases.
+        self.goal_event = GOAL_EVENTS.get(spec.kind, "")
         self.control_dt = spec.control_dt
         # What one unit of the action moves per control step (the env's action scaling and a scripted phase's).
         self.max_ee_step_m = spec.robot.max_ee_speed_m_s * self.control_dt
@@ -114,7 +120,7 @@ class Task:
         """
         events = self._grasp_events(scene, time_s, gels_touched)
         self._last_compression_pct = self.compression_pct(scene.width_m)
-        outcome = self._advance(scene, time_s, _outcome(status, unstable), events)
+        outcome = self._advance(scene, time_s, _outcome(status, unstable, self.goal_event), events)
         if outcome and self.current is not None:  # (a caller may step on after the end: nothing more happens)
             events.append(self._end_subtask(outcome, time_s))
         if outcome:
@@ -171,7 +177,7 @@ class Task:
         }
 
 
-def _outcome(status: ObjectStatus, unstable: bool) -> str:
+def _outcome(status: ObjectStatus, unstable: bool, goal_event: str) -> str:
     """Why the episode ends after this step ('' if it goes on); damage wins over a simultaneous success."""
     if unstable:
         return "unstable"
@@ -179,7 +185,7 @@ def _outcome(status: ObjectStatus, unstable: bool) -> str:
         return "damaged"
     if status.dropped:
         return "dropped"
-    if status.success:
+    if goal_event and getattr(status, goal_event):
         return "success"
     return ""
 

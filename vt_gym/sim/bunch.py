@@ -27,7 +27,7 @@ Targets and events: ``begin_target(i)`` makes front berry ``i`` the one the grip
 force (every NEIGHBOUR_UPDATE_STEPS physics steps), so their pedicel load, detachment and compression are tracked too.
 Damage of any berry ends the episode: the target or a neighbour bursting (compression strain beyond ``burst_strain``
 along the closing axis or any world axis), a neighbour torn off its pedicel, any FEM body going unstable.
-``target_succeeded()`` is the target's own test (detached, held between the gels, ``success_distance_m`` from where it
+``target_carried()`` is the target's own test (detached, held between the gels, ``success_distance_m`` from where it
 hung); ``release_target()`` then takes it out of the scene (the berry dropped into a basket) and the task's pipeline
 chooses the next one (vt_gym.environment.bunch_task).
 """
@@ -265,10 +265,11 @@ class GrapeBunch:
     @property
     def picked(self) -> int:
         """Berries picked so far: removed ones plus the current target if it has succeeded."""
-        return len(self._removed) + int(self._target is not None and self.target.success)
+        return len(self._removed) + int(self.target_carried())
 
-    def target_succeeded(self) -> bool:
-        return self._target is not None and self.target.success and not self.target.unstable
+    def target_carried(self) -> bool:
+        """The current target is off its stem and held ``success_distance_m`` from where it hung."""
+        return self._target is not None and self.target.carried and not self.target.unstable
 
     def release_target(self) -> None:
         """Take the picked berry out of the world (dropped into the basket); a new target must be begun next."""
@@ -350,7 +351,7 @@ class GrapeBunch:
             "neighbour_peak_strain": max((b.strain_any_axis() for b in neighbours), default=0.0),
         })
         return ObjectStatus(
-            success=self.picked >= self.n_targets and not unstable,
+            carried=self.target_carried(),
             damaged=damaged,
             damage_cause=cause,
             dropped=ts.dropped,

@@ -319,7 +319,7 @@ class SoftFruit:
         self.damage_cause = ""
         self.unstable = False
         self.unstable_cause = ""
-        self.success = False
+        self.carried = False
         self.dropped = False
         self.held = False
         self.squeeze_force_n = 0.0
@@ -487,7 +487,7 @@ class SoftFruit:
 
     # --------------------------------------------------------------------------------------------- per substep
     def on_physics_step(self, grip: GripState, dt: float) -> None:
-        """Read the mesh and update stem load, detachment, compression, damage, held/success/dropped, stability.
+        """Read the mesh and update stem load, detachment, compression, damage, held/carried/dropped, stability.
 
         Every physics step, all checks: about 110 us CPU with the 27-node mesh (getMeshData 7 us, the stability check
         18 us, the stem force and resetMeshData 65 us while attached), against about 800 us for Bullet's step of the
@@ -540,7 +540,7 @@ class SoftFruit:
         if self.detached:
             offset = centre - self._settled_centre_m
             if self.held and math.sqrt(float(offset @ offset)) >= self.success_distance_m:
-                self.success = True
+                self.carried = True
             if not self.held and float(offset @ self._down) > self.drop_distance_m:
                 self.dropped = True
 
@@ -607,7 +607,7 @@ class SoftFruit:
     def status(self) -> ObjectStatus:
         """Events and measurements for the task's success test and the env's info."""
         return ObjectStatus(
-            success=self.success and not self.unstable,
+            carried=self.carried and not self.unstable,
             damaged=self.damaged,
             damage_cause=self.damage_cause,
             dropped=self.dropped,

@@ -31,9 +31,17 @@ class GripState:
 
 @dataclass
 class ObjectStatus:
-    """Events the task's success/failure test reads. ``damage_cause`` is a short human text, '' if intact."""
+    """The object's physical events, which the task's success and failure tests read.
 
-    success: bool = False
+    unplugged: the plug has left its socket (pulled out by more than its insertion depth).
+    lifted: the object is held between the gels and has risen by its ``lift_height_m``.
+    carried: the fruit has come off its stem and is held ``success_distance_m`` from where it hung.
+    ``damage_cause`` is a short human text, '' if intact.
+    """
+
+    unplugged: bool = False
+    lifted: bool = False
+    carried: bool = False
     damaged: bool = False
     damage_cause: str = ""
     dropped: bool = False

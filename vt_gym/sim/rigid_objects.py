@@ -263,7 +263,7 @@ class Connector(_RigidObject):
                 self.client.removeConstraint(self._hold_cid)
                 self._hold_cid = None
                 self._released = True
-                self._status.success = True
+                self._status.unplugged = True
             else:
                 force_z = self._constraint_state(self._hold_cid)[2]
                 if abs(force_z) >= SATURATION * self.params.holding_force_n:
@@ -333,7 +333,7 @@ class _LiftedObject(_RigidObject):
         if lift > 0.01:
             self._released = True
         if lift >= self.params.lift_height_m and self._status.extra.get("held", 0.0) > 0:
-            self._status.success = True
+            self._status.lifted = True
         self._status.extra["lift_m"] = float(lift)
 
 
