@@ -6,7 +6,7 @@ from vt_gym.bench import bench_env_repeated, format_env_bench
 
 
 def test_repeated_env_bench_reports_the_median_run_and_the_spread():
-    row = bench_env_repeated("vt_gym/LiftGlass-v0", tactile=False, seconds=0.2, repeat=3)
+    row = bench_env_repeated("vt_gym/LiftGlass-v0", tactile=False, seconds=0.2, repeat=3, policy="scripted")
     assert row.runs == 3
     assert 0.0 < row.real_time_factor_min <= row.real_time_factor <= row.real_time_factor_max
     assert row.simulated_s == pytest.approx(0.2, abs=1.0 / 60.0)
@@ -32,10 +32,31 @@ def test_baseline_policy_needs_the_tactile_images():
         bench_env_repeated("vt_gym/LiftGlass-v0", tactile=True, seconds=0.1, policy="random")
 
 
-def test_cli_bench_runs_the_baseline_with_the_digits_on_and_refuses_it_off(capsys):
+def test_cli_bench_runs_explore_and_the_baseline_by_default_and_refuses_the_baseline_blind(capsys):
     from vt_gym.cli import main
 
     assert main(["bench", "env", "--tasks", "vt_gym/LiftGlass-v0", "--seconds", "0.3", "--tactile", "on"]) == 0
-    assert "| vt_gym/LiftGlass-v0 | on | baseline |" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "| vt_gym/LiftGlass-v0 | on | explore |" in out and "| vt_gym/LiftGlass-v0 | on | baseline |" in out
     with pytest.raises(SystemExit, match="--policy baseline needs --tactile on"):
         main(["bench", "env", "--tasks", "vt_gym/LiftGlass-v0", "--policy", "baseline", "--tactile", "both"])
+
+
+def test_explore_workload_closes_hard_and_counts_its_resets():
+    """The exploring policy crushes the glass within a few seconds: its episodes end early and the resets are timed."""
+    row = bench_env_repeated("vt_gym/LiftGlass-v0", tactile=False, seconds=6.0, policy="explore")
+    assert row.policy == "explore" and row.resets >= 1 and row.ms_per_reset > 0.0
+    assert row.real_time_factor_with_policy <= row.real_time_factor
+    assert row.step_s + row.reset_s == pytest.approx(row.steps / row.control_steps_per_s)
+    assert "| vt_gym/LiftGlass-v0 | off | explore |" in format_env_bench([row])
+
+
+def test_exploring_policy_is_seeded_and_closes_at_full_speed():
+    from vt_gym.policies import RandomExploration
+
+    a, b = RandomExploration(seed=3), RandomExploration(seed=3)
+    actions = [a.predict(None)[0] for _ in range(50)]
+    assert all((x == b.predict(None)[0]).all() for x in actions)
+    assert all(x[3] == -1.0 and (abs(x[:3]) <= 0.2).all() for x in actions)
+    with pytest.raises(ValueError, match="motion_scale must be in"):
+        RandomExploration(motion_scale=2.0)

@@ -16,24 +16,26 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     cv2.setNumThreads(1)  # one core, as the targets are stated
     if args.what == "env":
         import vt_gym
-        from vt_gym.bench import bench_env_repeated, default_policy, format_env_bench
+        from vt_gym.bench import bench_env_repeated, format_env_bench
 
         ids = args.tasks or vt_gym.ENV_IDS
         settings = (False, True) if args.tactile == "both" else (args.tactile == "on",)
-        if args.policy == "baseline" and False in settings:
+        policies = ("explore", "baseline") if args.policy == ["auto"] else tuple(dict.fromkeys(args.policy))
+        if "auto" in policies:
+            raise SystemExit("vt-gym: error: --policy auto cannot be combined with named policies")
+        if "baseline" in policies and False in settings and args.policy != ["auto"]:
             raise SystemExit("vt-gym: error: --policy baseline needs --tactile on: the paper's controller detects "
                              "touch and slip in the DIGIT images")
         rows = []
         for env_id in ids:
-            for tactile in settings:
-                policy = default_policy(tactile) if args.policy == "auto" else args.policy
-                rows.append(bench_env_repeated(env_id, tactile=tactile, seconds=args.seconds, repeat=args.repeat,
-                                               policy=policy))
-                print(
-                    f"  {env_id} tactile={'on' if tactile else 'off'} policy={policy}: "
-                    f"RTF {rows[-1].real_time_factor:.1f}",
-                    file=sys.stderr,
-                )
+            for policy in policies:
+                for tactile in settings:
+                    if policy == "baseline" and not tactile:
+                        continue  # (auto) the baseline needs the images
+                    rows.append(bench_env_repeated(env_id, tactile=tactile, seconds=args.seconds,
+                                                   repeat=args.repeat, policy=policy))
+                    print(f"  {env_id} tactile={'on' if tactile else 'off'} policy={policy}: "
+                          f"RTF {rows[-1].real_time_factor:.1f}", file=sys.stderr)
         print(format_env_bench(rows))
     else:
         from vt_gym.bench.tactile_bench import format_bench, run_tactile_bench
@@ -191,9 +193,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--tactile", choices=["on", "off", "both"], default="both", help="env bench: render the DIGITs?")
     bench.add_argument("--repeat", type=_positive_int, default=1,
                        help="env bench: runs per task; the median is reported with the spread")
-    bench.add_argument("--policy", choices=["auto", "scripted", "baseline"], default="auto",
-                       help="env bench: who drives the episodes; auto = the paper's baseline with the DIGITs on (it "
-                            "needs their images), the scripted grasp with them off")
+    bench.add_argument("--policy", nargs="+", choices=["auto", "explore", "baseline", "scripted"], default=["auto"],
+                       help="env bench: who drives the episodes (one or more); auto = the exploring policy with the "
+                            "DIGITs on and off and the paper's baseline with them on (it needs their images)")
     bench.set_defaults(func=_cmd_bench)
 
     ev = sub.add_parser("evaluate",

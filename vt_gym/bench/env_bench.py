@@ -1,16 +1,19 @@
-"""``vt-gym bench env``: control steps per second, real-time factor and reset time of each task.
+"""``vt-gym bench env``: the speed of each task under a workload, resets included.
 
-Each task runs real episodes, restarted when they end, so the contacts that make physics and rendering expensive
-are there. Two policies drive them:
+Each task runs real episodes, reset when they end, so the contacts that make physics and rendering expensive are
+there and the resets an early-ending episode costs are counted. Three policies drive them:
 
-* ``scripted``: an open-loop grasp (close, squeeze, pull; :class:`~vt_gym.policies.ScriptedGrasp`). It ignores the
-  images, so it also runs with the renderer off (physics and control only). With its fixed squeeze the rough plug
-  slides through the grip for most of the episode: every frame is a new imprint, the renderer's worst case.
-* ``baseline``: the paper's controller (:class:`~vt_gym.policies.PaperController`), the policy the evaluation runs.
-  It detects touch and slip in the DIGIT images, so it needs the renderer on.
+* ``explore``: random Cartesian motion with the gripper closing at full speed (:class:`RandomExploration`), what a
+  training script's first steps do: hard squeezes, crushed or dropped objects, episodes that end early.
+* ``baseline``: the paper's controller (:class:`PaperController`), the policy the evaluation runs. It detects touch
+  and slip in the DIGIT images, so it needs the renderer on.
+* ``scripted``: an open-loop close-squeeze-pull grasp (:class:`ScriptedGrasp`); it ignores the images, so it also
+  runs with the renderer off.
 
 Measured in one process on one core (``vt-gym bench`` makes OpenCV single-threaded); the tactile renderer is either
-off or on (both DIGIT sensors at the task's frame rate). Only ``env.step`` is timed, not the policy.
+off or on (both DIGITs at the task's resolution and frame rate). ``env.step``, ``env.reset`` and the policy's
+``predict`` are timed apart; the real-time factor is simulated time over the env's wall time (steps and resets), and
+``with policy`` adds the policy's time (what an evaluation episode costs).
 """
 
 from __future__ import annotations
@@ -22,30 +25,57 @@ from typing import Any
 
 import gymnasium as gym
 
-POLICIES = ("scripted", "baseline")
+POLICIES = ("explore", "baseline", "scripted")
 
 
 @dataclass
 class EnvBenchRow:
     env_id: str
     tactile: bool
-    control_steps_per_s: float
-    real_time_factor: float
-    reset_s: float
+    policy: str
+    steps: int
     simulated_s: float
+    step_s: float  # wall time in env.step
+    reset_s: float  # wall time in env.reset after episodes that ended (not the first)
+    policy_s: float  # wall time in the policy's predict and restart calls
+    resets: int
+    first_reset_s: float  # the first reset() of a new env (it builds what later resets reuse)
     runs: int = 1
     real_time_factor_min: float = 0.0  # over the runs (a shared VM's run-to-run spread is several percent)
     real_time_factor_max: float = 0.0
-    policy: str = "scripted"
 
+    @property
+    def env_s(self) -> float:
+        return self.step_s + self.reset_s
 
-def default_policy(tactile: bool) -> str:
-    """The baseline where it can run (it needs the images), else the scripted grasp."""
-    return "baseline" if tactile else "scripted"
+    @property
+    def ms_per_step(self) -> float:
+        return 1e3 * self.step_s / self.steps
+
+    @property
+    def ms_per_reset(self) -> float | None:
+        return 1e3 * self.reset_s / self.resets if self.resets else None
+
+    @property
+    def policy_ms_per_step(self) -> float:
+        return 1e3 * self.policy_s / self.steps
+
+    @property
+    def control_steps_per_s(self) -> float:
+        """Env steps per second of env wall time, resets included (what a training loop's collector sees)."""
+        return self.steps / self.env_s
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.simulated_s / self.env_s
+
+    @property
+    def real_time_factor_with_policy(self) -> float:
+        return self.simulated_s / (self.env_s + self.policy_s)
 
 
 def bench_env_repeated(
-    env_id: str, *, tactile: bool, seconds: float = 20.0, repeat: int = 1, policy: str = "scripted"
+    env_id: str, *, tactile: bool, seconds: float = 20.0, repeat: int = 1, policy: str = "explore"
 ) -> EnvBenchRow:
     """``bench_env`` ``repeat`` times (fresh env each): the run with the median real-time factor, and the spread."""
     if repeat < 1:
@@ -60,9 +90,9 @@ def bench_env_repeated(
 
 
 def bench_env(
-    env_id: str, *, tactile: bool, seconds: float = 20.0, seed: int = 0, policy: str = "scripted"
+    env_id: str, *, tactile: bool, seconds: float = 20.0, seed: int = 0, policy: str = "explore"
 ) -> EnvBenchRow:
-    """Run ``seconds`` of simulated time of episodes of ``policy`` (one of POLICIES) and time ``env.step``."""
+    """Run ``seconds`` of simulated time of episodes of ``policy`` (one of POLICIES); time env and policy apart."""
     import vt_gym  # noqa: F401 - registers the ids
     from vt_gym.policies import notify_subtask_start  # the next berry of the bunch, as in the evaluation
 
@@ -71,48 +101,64 @@ def bench_env(
     if policy == "baseline" and not tactile:
         raise ValueError("policy 'baseline' needs tactile=True: the paper's controller detects touch and slip in "
                          "the DIGIT images")
+    clock = time.perf_counter
+    t0 = clock()
     env = gym.make(env_id, tactile_enabled=tactile)
     try:
-        t0 = time.perf_counter()
         obs, info = env.reset(seed=seed)
-        reset_s = time.perf_counter() - t0
-        agent = _make_policy(policy, env)
+        first_reset_s = clock() - t0
+        agent = _make_policy(policy, env, seed)
         notify_subtask_start(agent, info)
-        steps_needed = int(round(seconds / env.unwrapped.control_dt))
-        wall = 0.0
-        for _ in range(steps_needed):
+        steps = int(round(seconds / env.unwrapped.control_dt))
+        step_s = reset_s = policy_s = 0.0
+        resets = 0
+        for _ in range(steps):
+            t = clock()
             action, _ = agent.predict(obs)
-            t = time.perf_counter()
+            t1 = clock()
             obs, _, terminated, truncated, info = env.step(action)
-            wall += time.perf_counter() - t
+            t2 = clock()
             notify_subtask_start(agent, info)
+            t3 = clock()
+            step_s += t2 - t1
+            policy_s += (t1 - t) + (t3 - t2)
             if terminated or truncated:
                 obs, info = env.reset()
+                t4 = clock()
                 agent.reset()
                 notify_subtask_start(agent, info)
-        simulated = steps_needed * env.unwrapped.control_dt
-        rtf = simulated / wall
-        return EnvBenchRow(env_id, tactile, steps_needed / wall, rtf, reset_s, simulated, 1, rtf, rtf, policy)
+                reset_s += t4 - t3
+                policy_s += clock() - t4
+                resets += 1
+        simulated = steps * env.unwrapped.control_dt
+        row = EnvBenchRow(env_id, tactile, policy, steps, simulated, step_s, reset_s, policy_s, resets, first_reset_s)
+        row.real_time_factor_min = row.real_time_factor_max = row.real_time_factor
+        return row
     finally:
         env.close()
 
 
-def _make_policy(name: str, env: gym.Env) -> Any:
-    from vt_gym.policies import PaperController, ScriptedGrasp
+def _make_policy(name: str, env: gym.Env, seed: int) -> Any:
+    from vt_gym.policies import PaperController, RandomExploration, ScriptedGrasp
 
+    if name == "explore":
+        return RandomExploration(seed=seed)
     return (PaperController if name == "baseline" else ScriptedGrasp).from_env(env)
 
 
 def format_env_bench(rows: list[EnvBenchRow]) -> str:
     lines = [
         f"machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}",
-        "| env id | tactile | policy | control steps/s | real-time factor | (min-max over runs) | reset (s) |",
-        "|---|---|---|---|---|---|---|",
+        "| env id | tactile | policy | ms/step | resets | ms/reset | env steps/s | RTF | (min-max over runs) | "
+        "policy ms/step | RTF with policy | first reset (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         spread = f"{r.real_time_factor_min:.1f}-{r.real_time_factor_max:.1f} ({r.runs} runs)" if r.runs > 1 else "-"
+        per_reset = "-" if r.ms_per_reset is None else f"{r.ms_per_reset:.1f}"
         lines.append(
-            f"| {r.env_id} | {'on' if r.tactile else 'off'} | {r.policy} | {r.control_steps_per_s:.0f} | "
-            f"{r.real_time_factor:.1f} | {spread} | {r.reset_s:.3f} |"
+            f"| {r.env_id} | {'on' if r.tactile else 'off'} | {r.policy} | {r.ms_per_step:.2f} | {r.resets} | "
+            f"{per_reset} | {r.control_steps_per_s:.0f} | {r.real_time_factor:.1f} | {spread} | "
+            f"{r.policy_ms_per_step:.2f} | {r.real_time_factor_with_policy:.1f} | {r.first_reset_s:.3f} |"
         )
     return "\n".join(lines)

@@ -1,5 +1,6 @@
 """Policies that drive vt_gym envs through SB3's ``predict`` protocol (rule-based and learned alike)."""
 
+from vt_gym.policies.explore import RandomExploration
 from vt_gym.policies.paper_controller import (
     ControllerState,
     PaperController,
@@ -8,4 +9,6 @@ from vt_gym.policies.paper_controller import (
 from vt_gym.policies.protocol import notify_subtask_start
 from vt_gym.policies.scripted import ScriptedGrasp
 
-__all__ = ["ControllerState", "PaperController", "ScriptedGrasp", "load_defaults", "notify_subtask_start"]
+__all__ = [
+    "ControllerState", "PaperController", "RandomExploration", "ScriptedGrasp", "load_defaults", "notify_subtask_start",
+]
