@@ -28,6 +28,7 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/vt-gym bench env
 	$(BIN)/vt-gym bench tactile
+	$(BIN)/vt-gym bench detector
 
 clean:
 	rm -rf $(VENV)

@@ -60,3 +60,11 @@ def test_exploring_policy_is_seeded_and_closes_at_full_speed():
     assert all(x[3] == -1.0 and (abs(x[:3]) <= 0.2).all() for x in actions)
     with pytest.raises(ValueError, match="motion_scale must be in"):
         RandomExploration(motion_scale=2.0)
+
+
+def test_detector_bench_times_real_updates(capsys):
+    from vt_gym.cli import main
+
+    assert main(["bench", "detector"]) == 0
+    out = capsys.readouterr().out
+    assert "| 320x240 | 2000 |" in out

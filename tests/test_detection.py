@@ -245,3 +245,46 @@ def test_reference_and_noise_inputs_are_validated() -> None:
         noise_threshold([const(0.0)], const(0.0, 5, 5))
     with pytest.raises(ValueError, match=r"reference must have shape"):
         noise_threshold([const(0.0)], np.zeros((H, W)))
+
+
+def _numpy_update(frame: np.ndarray, reference: np.ndarray, tau_n: float, previous: np.ndarray) -> np.ndarray:
+    """The equations as NumPy float32 array expressions (the detector's arithmetic before it was compiled)."""
+    unit = np.divide(frame, np.float32(255.0), dtype=np.float32) if frame.dtype == np.uint8 else frame
+    d = np.abs(unit - reference)
+    dbar = (d[..., 0] + d[..., 1] + d[..., 2]) / np.float32(3.0)
+    return dbar >= np.float32(tau_n)
+
+
+@pytest.mark.parametrize("tau_n", [0.0, 0.004, 0.0123, 0.02, 0.05, 1.0 / 3.0, 1.0])
+def test_compiled_update_equals_the_numpy_equations_bit_for_bit(tau_n: float) -> None:
+    rng = np.random.default_rng(7)
+    base = rng.integers(40, 220, (48, 64, 3))
+    refs = [np.clip(base + rng.integers(-4, 5, base.shape), 0, 255).astype(np.uint8) for _ in range(7)]
+    ref = reference_image(refs)
+    det = ChangeDetector(ref, tau_n, 0.0)
+    previous = np.zeros((48, 64), bool)
+    for k in range(12):
+        frame = np.clip(base + rng.integers(-12, 13, base.shape), 0, 255).astype(np.uint8)
+        if k % 3 == 1:
+            frame[10:30, 20:50] = rng.integers(0, 256, (20, 30, 3))
+        if k % 4 == 2:  # a float frame and a non-contiguous view take the same path
+            frame = np.asfortranarray(frame.astype(np.float32) / np.float32(255.0))
+        current = _numpy_update(frame, ref, tau_n, previous)
+        det.update(frame)
+        assert det.ratio == np.count_nonzero(current & previous) / current.size
+        previous = current
+
+
+def test_tau_n_threshold_holds_at_the_float32_boundary() -> None:
+    """A channel mean exactly at tau_n (in float32) counts, the next float32 below does not."""
+    tau_n = float(np.float32(0.02))
+    ref = np.zeros((4, 4, 3), np.float32)
+    at = np.full((4, 4, 3), np.float32(tau_n), np.float32)
+    below = np.full((4, 4, 3), np.nextafter(np.float32(tau_n), np.float32(0.0)), np.float32)
+    det = ChangeDetector(ref, tau_n, 1.0)
+    det.update(at)
+    assert det.update(at) and det.ratio == 1.0
+    det.reset()
+    det.update(below)
+    det.update(below)
+    assert det.ratio == 0.0

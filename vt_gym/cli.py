@@ -37,6 +37,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                     print(f"  {env_id} tactile={'on' if tactile else 'off'} policy={policy}: "
                           f"RTF {rows[-1].real_time_factor:.1f}", file=sys.stderr)
         print(format_env_bench(rows))
+    elif args.what == "detector":
+        from vt_gym.bench.detector_bench import bench_detector, format_detector_bench
+
+        print(format_detector_bench(bench_detector()))
     else:
         from vt_gym.bench.tactile_bench import format_bench, run_tactile_bench
 
@@ -184,8 +188,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show the full traceback of an input error")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    bench = sub.add_parser("bench", help="measure speed: 'env' (physics + control) or 'tactile' (DIGIT renderer)")
-    bench.add_argument("what", choices=["env", "tactile"])
+    bench = sub.add_parser("bench", help="measure speed: 'env' (physics + control), 'tactile' (DIGIT renderer) or "
+                                         "'detector' (the paper's change detector per frame)")
+    bench.add_argument("what", choices=["env", "tactile", "detector"])
     bench.add_argument("--tasks", nargs="*", help="env ids (default: all registered)")
     bench.add_argument(
         "--seconds", type=float, default=20.0, help="simulated seconds per env (wall seconds for tactile)"

@@ -14,12 +14,17 @@ algorithm in :mod:`vt_gym.policies.paper_controller`), exactly as in the paper.
 Images may be ``uint8`` (converted once to float32 and divided by 255) or floating
 point already in [0, 1]; both give the same result for the same picture. Nothing here
 imports PyBullet: detection only reads what the environment exposes.
+
+The per-frame update is one compiled pass (numba) doing the same float32 operations in the
+same order as the NumPy expression of the equations, so its binary images are bit-identical
+to it (``tests/test_detection.py`` checks this against a plain NumPy version).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable
 
+import numba
 import numpy as np
 
 __all__ = ["ChangeDetector", "as_float_image", "noise_threshold", "reference_image"]
@@ -113,6 +118,61 @@ def noise_threshold(
     return float(np.mean([float(_mean_abs_diff(f, ref).max()) for f in imgs]))
 
 
+# float32(v) / 255 for every uint8 value v: exactly the quotient NumPy's float32 division gives.
+_UINT8_TO_UNIT = np.arange(256, dtype=np.float32) / _F32_255
+
+
+@numba.njit(cache=True, nogil=True)
+def _update_binary_images(frame: np.ndarray, to_unit: np.ndarray, reference: np.ndarray,
+                          sum_threshold: np.float32, previous: np.ndarray) -> int:
+    """One pass of Dbar_t, Dtilde_t and C_t over a uint8 frame; returns the count of C_t, leaves Dtilde_t in
+    ``previous``. The arithmetic is float32 in the NumPy version's order:
+    ((|I0/255 - R0| + |I1/255 - R1|) + |I2/255 - R2|) / 3 >= tau_n, with I/255 looked up in ``to_unit`` and the
+    division folded into ``sum_threshold`` (:func:`_channel_sum_threshold`).
+    """
+    f, r, p = frame.reshape(-1), reference.reshape(-1), previous.reshape(-1)  # flat: one index per pixel
+    count = 0
+    for k in range(p.size):
+        i = 3 * k
+        current = (abs(to_unit[f[i]] - r[i]) + abs(to_unit[f[i + 1]] - r[i + 1])) + abs(to_unit[f[i + 2]] - r[i + 2])
+        current = current >= sum_threshold
+        count += current & p[k]
+        p[k] = current
+    return count
+
+
+def _channel_sum_threshold(tau_n: float) -> np.float32:
+    """The smallest float32 channel sum ``x`` with float32(x / 3) >= float32(tau_n).
+
+    x -> float32(x / 3) is monotonic, so ``x >= threshold`` decides exactly what ``x / 3 >= tau_n`` decides, without
+    a division per pixel. Found by bisection over the ordered bit patterns of the non-negative float32 numbers.
+    """
+    tau = np.float32(tau_n)
+    three = np.float32(3.0)
+    lo, hi = 0, int(np.float32(np.inf).view(np.int32))  # bit patterns; the answer lies in [lo, hi]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if np.int32(mid).view(np.float32) / three >= tau:
+            hi = mid
+        else:
+            lo = mid + 1
+    return np.int32(lo).view(np.float32)
+
+
+@numba.njit(cache=True, nogil=True)
+def _update_binary_images_float(frame: np.ndarray, reference: np.ndarray, sum_threshold: np.float32,
+                                previous: np.ndarray) -> int:
+    """``_update_binary_images`` for a float32 frame already in [0, 1]."""
+    f, r, p = frame.reshape(-1), reference.reshape(-1), previous.reshape(-1)
+    count = 0
+    for k in range(p.size):
+        i = 3 * k
+        current = (abs(f[i] - r[i]) + abs(f[i + 1] - r[i + 1])) + abs(f[i + 2] - r[i + 2]) >= sum_threshold
+        count += current & p[k]
+        p[k] = current
+    return count
+
+
 class ChangeDetector:
     """Change detection on one sensor (paper Sec. III-A); one :meth:`update` per frame.
 
@@ -120,12 +180,12 @@ class ChangeDetector:
     ``tau_d in [0, 1]``, but the manipulation algorithm doubles it at every slip, so any
     value ``>= 0`` is accepted here; a value above 1 can never fire (ratio <= 1).
 
-    Work buffers are allocated once per reference shape, so an update on a 240x320x3
-    uint8 frame costs about 0.2 ms on a 2-core CPU (no allocation of full-size arrays).
+    An update is one compiled pass over the frame with no full-size temporaries.
     """
 
     def __init__(self, reference: np.ndarray, tau_n: float, tau_d: float) -> None:
         self._tau_n = self._check_tau_n(tau_n)
+        self._sum_threshold = _channel_sum_threshold(self._tau_n)  # Dbar_t >= tau_n without a division per pixel
         self.tau_d = tau_d
         self._ref = np.empty((0, 0, 3), np.float32)
         self.reset(reference)
@@ -137,6 +197,7 @@ class ChangeDetector:
         if not np.isfinite(value) or not 0.0 <= value <= 1.0:
             raise ValueError(f"tau_n must be a finite number in [0, 1], got {tau_n!r}")
         return value
+
 
     @property
     def tau_n(self) -> float:
@@ -175,9 +236,6 @@ class ChangeDetector:
             ref = as_float_image(reference, "reference")
             self._ref = np.array(ref, dtype=np.float32, copy=True)
             h, w, _ = self._ref.shape
-            self._buf = np.empty((h, w, 3), np.float32)
-            self._sum = np.empty((h, w), np.float32)
-            self._cur = np.empty((h, w), bool)
             self._prev = np.zeros((h, w), bool)
             self._npix = h * w
         self._prev[...] = False
@@ -190,25 +248,16 @@ class ChangeDetector:
             raise ValueError(
                 f"frame has shape {arr.shape}, expected {self._ref.shape} (the reference)"
             )
-        buf, s = self._buf, self._sum
+        # C_t needs Dtilde_{t-1}, which the pass then replaces by Dtilde_t.
+        if not arr.flags.c_contiguous:
+            arr = np.ascontiguousarray(arr)
         if arr.dtype == np.uint8:
-            np.divide(arr, _F32_255, out=buf, dtype=np.float32)
+            count = _update_binary_images(arr, _UINT8_TO_UNIT, self._ref, self._sum_threshold, self._prev)
         elif np.issubdtype(arr.dtype, np.floating):
             _check_float_range(arr, "frame")
-            buf[...] = arr
+            frame = np.ascontiguousarray(arr, dtype=np.float32)
+            count = _update_binary_images_float(frame, self._ref, self._sum_threshold, self._prev)
         else:
             raise ValueError(f"frame must be uint8 or float in [0, 1], got {arr.dtype}")
-        np.subtract(buf, self._ref, out=buf)
-        np.abs(buf, out=buf)
-        np.add(buf[..., 0], buf[..., 1], out=s)
-        np.add(s, buf[..., 2], out=s)
-        np.divide(s, np.float32(3.0), out=s)  # Dbar_t
-        np.greater_equal(s, np.float32(self._tau_n), out=self._cur)  # Dtilde_t
-        # C_t, written over Dtilde_{t-1}, which is not needed any more.
-        np.logical_and(self._cur, self._prev, out=self._prev)
-        self.ratio = int(np.count_nonzero(self._prev)) / self._npix
-        self._prev, self._cur = (
-            self._cur,
-            self._prev,
-        )  # Dtilde_t is the next Dtilde_{t-1}
+        self.ratio = count / self._npix
         return self.ratio >= self._tau_d
