@@ -68,3 +68,13 @@ def test_detector_bench_times_real_updates(capsys):
     assert main(["bench", "detector"]) == 0
     out = capsys.readouterr().out
     assert "| 320x240 | 2000 |" in out
+
+
+def test_vector_bench_steps_parallel_envs_and_compares_with_one():
+    from vt_gym.bench.vector_bench import bench_vector, format_vector_bench
+
+    row = bench_vector("vt_gym/LiftGlass-v0", n_envs=2, steps=30, tactile=False)
+    assert row.n_envs == 2 and row.steps_per_s > 0.0 and row.single_steps_per_s > 0.0
+    assert "| vt_gym/LiftGlass-v0 | off | 2 |" in format_vector_bench([row])
+    with pytest.raises(ValueError, match="n_envs must be at least 2"):
+        bench_vector("vt_gym/LiftGlass-v0", n_envs=1)

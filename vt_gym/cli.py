@@ -37,6 +37,14 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                     print(f"  {env_id} tactile={'on' if tactile else 'off'} policy={policy}: "
                           f"RTF {rows[-1].real_time_factor:.1f}", file=sys.stderr)
         print(format_env_bench(rows))
+    elif args.what == "vector":
+        import vt_gym
+        from vt_gym.bench.vector_bench import bench_vector, format_vector_bench
+
+        settings = (False, True) if args.tactile == "both" else (args.tactile == "on",)
+        rows = [bench_vector(env_id, n_envs=args.envs, tactile=tactile)
+                for env_id in (args.tasks or ["vt_gym/LiftGlass-v0"]) for tactile in settings]
+        print(format_vector_bench(rows))
     elif args.what == "detector":
         from vt_gym.bench.detector_bench import bench_detector, format_detector_bench
 
@@ -188,9 +196,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show the full traceback of an input error")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    bench = sub.add_parser("bench", help="measure speed: 'env' (physics + control), 'tactile' (DIGIT renderer) or "
-                                         "'detector' (the paper's change detector per frame)")
-    bench.add_argument("what", choices=["env", "tactile", "detector"])
+    bench = sub.add_parser("bench", help="measure speed: 'env' (physics + control), 'tactile' (DIGIT renderer), "
+                                         "'detector' (the paper's change detector), 'vector' (parallel envs)")
+    bench.add_argument("what", choices=["env", "tactile", "detector", "vector"])
     bench.add_argument("--tasks", nargs="*", help="env ids (default: all registered)")
     bench.add_argument(
         "--seconds", type=float, default=20.0, help="simulated seconds per env (wall seconds for tactile)"
@@ -201,6 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--policy", nargs="+", choices=["auto", "explore", "baseline", "scripted"], default=["auto"],
                        help="env bench: who drives the episodes (one or more); auto = the exploring policy with the "
                             "DIGITs on and off and the paper's baseline with them on (it needs their images)")
+    bench.add_argument("--envs", type=_positive_int, default=2, help="vector bench: envs in parallel (>= 2)")
     bench.set_defaults(func=_cmd_bench)
 
     ev = sub.add_parser("evaluate",
