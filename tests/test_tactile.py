@@ -524,6 +524,61 @@ def test_convex_hull_of_random_points():
     assert convex_hull(np.c_[pts[:, :2], np.zeros(len(pts))]) is None  # flat: no hull, rays instead
 
 
+def test_convex_hull_is_computed_once_per_point_set():
+    # Sensors are re-created every reset and read the object's mesh anew: the hull is cached by the points.
+    from vt_gym.tactile.depth.hulls import convex_hull
+
+    pts = np.random.default_rng(1).normal(size=(200, 3))
+    first = convex_hull(pts)
+    again = convex_hull(pts.copy())
+    assert again is first and not first[0].flags.writeable and not first[1].flags.writeable
+    assert convex_hull(pts * 2.0) is not first
+
+
+def test_hull_field_raster_matches_the_binned_point_test():
+    # Height fields rasterise hull faces with a compiled z-buffer; the NumPy point-in-triangle path (sub-samples)
+    # is the reference: same entry heights, same hit points.
+    from vt_gym.tactile.depth.hulls import convex_hull, hull_entry_height, lower_faces
+    from vt_gym.tactile.depth.primitives import HULL
+
+    rng = np.random.default_rng(2)
+    pts = rng.normal(size=(400, 3))
+    pts = pts / np.linalg.norm(pts, axis=1, keepdims=True) * [0.02, 0.022, 0.028]
+    verts, faces = convex_hull(pts)
+    hull = Shape(HULL, np.zeros(3), 0.0, np.zeros(3), np.eye(3), verts=verts, faces=faces)
+    lower = lower_faces(hull, np.array([0.001, -0.002, 0.027]), np.eye(3))
+    xs, ys = np.arange(-0.0135, 0.0135, 0.075e-3), np.arange(-0.0105, 0.0105, 0.075e-3)
+    grid = hull_entry_height(lower, xs[None, :], ys[:, None], 0.375e-3)
+    gx, gy = np.meshgrid(xs, ys)
+    points = hull_entry_height(lower, gx[:, :, None], gy[:, :, None], 0.375e-3)[:, :, 0]
+    assert np.isfinite(grid).any()
+    assert np.array_equal(np.isfinite(grid), np.isfinite(points))
+    hit = np.isfinite(grid)
+    assert np.abs(grid[hit] - points[hit]).max() < 1e-12
+
+
+def test_noise_levels_are_the_rounded_gaussian_and_seeded():
+    from vt_gym.tactile.noise_fill import fill_levels, level_tables
+
+    std = 7.0
+    a = np.empty(2_000_000, np.int8)
+    b = np.empty_like(a)
+    fill_levels(a, np.uint64(3), *level_tables(std))
+    fill_levels(b, np.uint64(3), *level_tables(std))
+    assert np.array_equal(a, b)  # one seed, one stream
+    fill_levels(b, np.uint64(4), *level_tables(std))
+    assert not np.array_equal(a, b)
+    levels, counts = np.unique(a, return_counts=True)
+    p = counts / a.size
+    def phi(x: float) -> float:
+        return 0.5 * math.erfc(-x / (std * math.sqrt(2)))
+
+    expected = np.array([phi(v + 0.5) - phi(v - 0.5) for v in levels.astype(float)])
+    common = expected > 1e-3
+    assert np.abs(p[common] - expected[common]).max() < 5.0 * np.sqrt(expected[common] / a.size).max()
+    assert abs(a.astype(float).std() - math.sqrt(std**2 + 1 / 12)) < 0.02
+
+
 # ---------------------------------------------------------------------------------------------------- soft bodies
 def test_soft_fem_sphere_imprint_is_much_weaker_than_rigid(tmp_path):
     radius, overlap = 0.008, 0.001

@@ -8,19 +8,28 @@ frame); "no contact" frames have it hovering 0.2 mm above the gel, inside the se
 search and geometry still run. The finger is like the robot's: a 3 mm pad with the housing behind it. One thread
 (OpenCV threads set to 1, ``numThreads=1`` for the rays); ``fps`` is wall clock, ``cpu_fps`` is per CPU second of
 this process (the number that matters on a busy machine).
+
+The worst-case scenario (:func:`run_worst_case_bench`) runs real episodes of every task with the exploring policy
+(random motion, the gripper closing hard: hard presses, slides, rocking plugs, squeezed fruit, resets) and times
+every ``DigitSensor.render`` and every sensor construction (two per reset) in CPU time of the rendering thread;
+the first frames of a process, which load the compiled kernels, are reported apart.
 """
 
 from __future__ import annotations
 
 import os
 import platform
+import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import cv2
 import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
+from vt_gym.tactile import sensor as sensor_module
 from vt_gym.tactile.sensor import DigitSensor
 
 SPHERE_RADIUS_M = 0.01
@@ -101,8 +110,10 @@ def _measure(sensor: DigitSensor, client: BulletClient, sphere: int, z: float, s
 
 
 def run_tactile_bench(sizes: tuple[tuple[int, int], ...] = ((320, 240), (640, 480), (160, 120)),
-                      seconds: float = 3.0, objects: tuple[str, ...] = OBJECTS) -> list[dict]:
-    """Contact and no-contact fps per image size and object; ``seconds`` is the budget per size."""
+                      seconds: float = 3.0, objects: tuple[str, ...] = OBJECTS,
+                      worst_case_steps: int = 300) -> list[dict]:
+    """Contact and no-contact fps per image size and object; ``seconds`` is the budget per size. Then, unless
+    ``worst_case_steps`` is 0, the worst-case rows of :func:`run_worst_case_bench` (they carry an ``env_id``)."""
     cv2.setNumThreads(1)
     rows = []
     for width, height in sizes:
@@ -126,7 +137,110 @@ def run_tactile_bench(sizes: tuple[tuple[int, int], ...] = ((320, 240), (640, 48
                 "no_contact_ratio": off["contact_ratio"], "frames": on["frames"] + off["frames"],
                 "machine": _machine(),
             })
+    if worst_case_steps > 0:
+        rows += run_worst_case_bench(worst_case_steps)
     return rows
+
+
+@contextmanager
+def _timed_sensors(frames: list[tuple[float, bool]], builds: list[float]) -> Iterator[None]:
+    """Record (CPU s, contact) of every DigitSensor.render and the CPU s of every DigitSensor() while active."""
+    cls = sensor_module.DigitSensor
+    render, init = cls.render, cls.__init__
+
+    def timed_render(self: DigitSensor) -> sensor_module.TactileFrame:
+        t = time.thread_time()
+        frame = render(self)
+        frames.append((time.thread_time() - t, frame.contact))
+        return frame
+
+    def timed_init(self: DigitSensor, *args, **kwargs) -> None:
+        t = time.thread_time()
+        init(self, *args, **kwargs)
+        builds.append(time.thread_time() - t)
+
+    cls.render, cls.__init__ = timed_render, timed_init
+    try:
+        yield
+    finally:
+        cls.render, cls.__init__ = render, init
+
+
+def _stats_ms(seconds: list[float]) -> dict[str, float]:
+    if not seconds:
+        return {"n": 0, "median_ms": float("nan"), "p95_ms": float("nan"), "max_ms": float("nan")}
+    ms = np.asarray(seconds) * 1e3
+    return {"n": len(ms), "median_ms": float(np.median(ms)), "p95_ms": float(np.percentile(ms, 95)),
+            "max_ms": float(ms.max())}
+
+
+def _explore(env_id: str, steps: int, seed: int) -> tuple[list[tuple[float, bool]], list[float]]:
+    """(frames, constructions) timed over ``steps`` env steps of the exploring policy from a fresh env."""
+    import gymnasium as gym
+
+    from vt_gym.policies import RandomExploration
+
+    frames: list[tuple[float, bool]] = []
+    builds: list[float] = []
+    with _timed_sensors(frames, builds):
+        env = gym.make(env_id, tactile_enabled=True)
+        try:
+            policy = RandomExploration(seed=seed)
+            obs, _ = env.reset(seed=seed)
+            for _ in range(steps):
+                action, _ = policy.predict(obs)
+                obs, _, terminated, truncated, _ = env.step(action)
+                if terminated or truncated:
+                    obs, _ = env.reset()
+        finally:
+            env.close()
+    return frames, builds
+
+
+def run_worst_case_bench(steps: int = 300, env_ids: tuple[str, ...] | None = None, seed: int = 0,
+                         warmup_steps: int = 40) -> list[dict]:
+    """Per task: ms per DigitSensor frame (all, contact) and per sensor construction, over ``steps`` env steps of
+    the exploring policy with both DIGITs on (320x240).
+
+    A first pass of ``warmup_steps`` per task loads the compiled kernels (once per process; the slowest frame and
+    construction of that pass are ``first_frame_ms``/``first_construction_ms``), then each task is timed afresh.
+    """
+    import vt_gym
+
+    cv2.setNumThreads(1)
+    ids = env_ids or tuple(vt_gym.ENV_IDS)
+    first = {env_id: _explore(env_id, warmup_steps, seed + 1) for env_id in ids}
+    rows = []
+    for env_id in ids:
+        frames, builds = _explore(env_id, steps, seed)
+        contact = [t for t, c in frames if c]
+        warm_frames, warm_builds = first[env_id]
+        rows.append({
+            "env_id": env_id, "frames": len(frames), "contact_ratio": len(contact) / max(1, len(frames)),
+            "all": _stats_ms([t for t, _ in frames]), "contact": _stats_ms(contact),
+            "construction": _stats_ms(builds),
+            "first_frame_ms": 1e3 * max((t for t, _ in warm_frames), default=0.0),
+            "first_construction_ms": 1e3 * max(warm_builds, default=0.0), "machine": _machine(),
+        })
+    return rows
+
+
+def format_worst_case(rows: list[dict]) -> str:
+    """A Markdown table of the worst-case rows."""
+    lines = ["| task | frames (contact) | ms/frame median / p95 / max | contact frames median / p95 / max "
+             "| DigitSensor() ms median / max (n) | first frames / construction ms |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        a, c, b = r["all"], r["contact"], r["construction"]
+        lines.append(
+            f"| {r['env_id'].split('/')[-1]} | {r['frames']} ({r['contact_ratio']:.0%}) "
+            f"| {a['median_ms']:.3f} / {a['p95_ms']:.3f} / {a['max_ms']:.2f} "
+            f"| {c['median_ms']:.3f} / {c['p95_ms']:.3f} / {c['max_ms']:.2f} "
+            f"| {b['median_ms']:.2f} / {b['max_ms']:.2f} ({b['n']}) "
+            f"| {r['first_frame_ms']:.1f} / {r['first_construction_ms']:.1f} |")
+    if rows:
+        lines.append(f"\nExploring policy, both DIGITs at 320x240, CPU ms of the rendering thread; "
+                     f"machine: {rows[0]['machine']}.")
+    return "\n".join(lines)
 
 
 def _machine() -> str:
@@ -134,7 +248,14 @@ def _machine() -> str:
 
 
 def format_bench(rows: list[dict]) -> str:
-    """A Markdown table of the bench rows."""
+    """Markdown tables of the bench rows: the pressed spheres, then the worst cases (if any)."""
+    worst = [r for r in rows if "env_id" in r]
+    rows = [r for r in rows if "env_id" not in r]
+    spheres = _format_spheres(rows)
+    return spheres + ("\n\n" + format_worst_case(worst) if worst else "")
+
+
+def _format_spheres(rows: list[dict]) -> str:
     head = ("| size | object | contact fps (cpu fps) | ms/frame | no-contact fps (cpu fps) | rays/frame |\n"
             "|---|---|---|---|---|---|")
     lines = [head]
@@ -152,4 +273,8 @@ def format_bench(rows: list[dict]) -> str:
 
 
 if __name__ == "__main__":
-    print(format_bench(run_tactile_bench()))
+    if sys.argv[1:2] == ["worst"]:  # python -m vt_gym.bench.tactile_bench worst [steps] [env ids...]
+        print(format_worst_case(run_worst_case_bench(int(sys.argv[2]) if len(sys.argv) > 2 else 300,
+                                                     tuple(sys.argv[3:]) or None)))
+    else:
+        print(format_bench(run_tactile_bench()))

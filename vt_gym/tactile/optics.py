@@ -1,4 +1,4 @@
-"""DIGIT optics: gel indentation (metres) -> RGB image. Pure NumPy/OpenCV, no physics.
+"""DIGIT optics: gel indentation (metres) -> RGB image. NumPy/OpenCV and compiled loops (shading.py), no physics.
 
 Kept apart from the contact geometry like robosuite's Observable keeps the corrupter apart from the reading:
 
@@ -22,13 +22,14 @@ import cv2
 import numpy as np
 
 from vt_gym.tactile.config import DigitConfig, ImageGrid
+from vt_gym.tactile.noise_fill import fill_levels, level_tables
+from vt_gym.tactile.shading import compose, shade_samples
 
 # Frames are built in a signed form, int8 = uint8 level - 128 (the same bits with the top one flipped), so that adding
 # the signed noise is one saturating int8 add, clip(level + noise, 0, 255) in one SIMD pass: OpenCV has no saturating
 # uint8 + int8, and its float-converting addWeighted costs five times as much. A bank holds +-127 levels, over
 # 4 sigma up to config.NOISE_STD_MAX.
 SIGNED_OFFSET = 128
-_NOISE_LIMIT = 127
 
 
 def to_signed(image: np.ndarray) -> np.ndarray:
@@ -74,7 +75,6 @@ class DigitOptics:
         # The signed form (level - 128, see SIGNED_OFFSET) that frames are built in before the noise is added.
         self.background_signed = to_signed(self.background)
         self.background_signed.setflags(write=False)
-        self._background_f32_signed = self.background.astype(np.float32) - float(SIGNED_OFFSET)
         # Shading coefficients at every sample: delta_c = sum_l colour_lc * gain * w_l * vig * (n.l - n0.l).
         sx, sy = np.meshgrid(grid.xs_m, grid.ys_m)
         vig_s, lights_s = self._lights(sx, sy)
@@ -87,6 +87,10 @@ class DigitOptics:
         self.colors = np.vstack([colors, np.ones((1, 3))]).astype(np.float32)
         # brightness = levels x (1 - exp(-depth / scale)) x vignetting = expm1(-depth / scale) x this
         self.bright_gain = (-cfg.indentation_levels * vig_s).astype(np.float32)
+        # Sobel kernel sum (8) and pitch: gradient of the pressed surface per metre; brightness exponent per metre.
+        self._sobel_x = 1.0 / (8.0 * self.pitch_x_m)
+        self._sobel_y = 1.0 / (8.0 * self.pitch_y_m)
+        self._bright_rate = -1.0 / cfg.indentation_scale_m
 
     def _lights(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, list[tuple[np.ndarray, ...]]]:
         """Vignetting and, per LED, the unit vector to it (lx, ly, lz) and its weight at gel points (x, y, 0)."""
@@ -115,46 +119,15 @@ class DigitOptics:
 
         Signed form: int8 = uint8 level - 128 (see SIGNED_OFFSET). Everything is computed on the sample grid except
         the final bilinear upsampling of the colour change and its saturating sum with the exact per-pixel
-        background: pixel-size float arrays are 0.85 MB each, and every pass over one is memory-bound.
+        background, written in one compiled pass over the pixels (see ``shading``): pixel-size float arrays are
+        0.85 MB each, and every pass over one is memory-bound.
         """
-        cfg = self.config
         h, w = depth.shape
-        rs, cs = slice(i0, i0 + h), slice(j0, j0 + w)
-        # Pressed surface z = -h: inner normal (-h_x, -h_y, -1) / N, seen by the camera and the LEDs.
-        hx = cv2.Sobel(depth, cv2.CV_32F, 1, 0, ksize=3, scale=1.0 / (8.0 * self.pitch_x_m),
-                       borderType=cv2.BORDER_REPLICATE)
-        hy = cv2.Sobel(depth, cv2.CV_32F, 0, 1, ksize=3, scale=1.0 / (8.0 * self.pitch_y_m),
-                       borderType=cv2.BORDER_REPLICATE)
-        inv_n = hx * hx
-        inv_n += hy * hy
-        inv_n += 1.0
-        inv_n = 1.0 / np.sqrt(inv_n)
-        # Planes 0..L-1, all LEDs at once: n.l = (-h_x l_x - h_y l_y - l_z) / N, clipped at 0, minus the flat
-        # gel's, times the LED's gain; plane L: the lumped brightness of the indentation, the same in R, G and B.
-        n_lights = len(self.lz)
-        terms = np.empty((n_lights + 1, h, w), np.float32)
-        lz, ndotl, bright = self.lz[:, rs, cs], terms[:n_lights], terms[n_lights]
-        np.multiply(self.neg_lx[:, rs, cs], hx, out=ndotl)
-        ndotl += self.neg_ly[:, rs, cs] * hy
-        ndotl -= lz
-        ndotl *= inv_n
-        np.maximum(ndotl, 0.0, out=ndotl)
-        ndotl += lz
-        ndotl *= self.gain[:, rs, cs]
-        np.multiply(depth, np.float32(-1.0 / cfg.indentation_scale_m), out=bright)
-        np.expm1(bright, out=bright)
-        bright *= self.bright_gain[rs, cs]
-        # Colour change per sample: one small matrix product mixes the planes' colours (HxWx3-interleaved).
-        delta = (terms.reshape(n_lights + 1, -1).T @ self.colors).reshape(h, w, 3)
+        delta = shade_samples(np.ascontiguousarray(depth, dtype=np.float32), i0, j0, self.neg_lx, self.neg_ly,
+                              self.lz, self.gain, self.bright_gain, self.colors, self._sobel_x, self._sobel_y,
+                              self._bright_rate)
         r0, c0, a, b, e, f = self._pixel_window(h, w, i0, j0)
-        delta = self._upsample(delta)[a - r0:b - r0, e - c0:f - c0]
-        # The background around the block, then the block in one pass: float sum, rounded and saturated (to
-        # -128..127: the signed form of 0..255), written into the frame.
-        out = np.empty_like(self.background_signed)
-        bg = self.background_signed
-        out[:a], out[b:], out[a:b, :e], out[a:b, f:] = bg[:a], bg[b:], bg[a:b, :e], bg[a:b, f:]
-        cv2.add(delta, self._background_f32_signed[a:b, e:f], dst=out[a:b, e:f], dtype=cv2.CV_8S)
-        return out
+        return compose(delta, r0, c0, self.grid.step_u, self.grid.step_v, (a, b), (e, f), self.background_signed)
 
     def depth_pixels(self, depth: np.ndarray, i0: int, j0: int) -> tuple[np.ndarray, int, int]:
         """The smoothed samples ``[i0:, j0:]`` upsampled to image pixels: (float32 block in metres, row, col)."""
@@ -187,15 +160,15 @@ class NoiseBank:
     """Per-pixel temporal Gaussian noise without drawing H*W*3 normals per frame.
 
     ``banks`` frames of (H + pad) x (W + pad) x 3 i.i.d. N(0, std^2) noise (rounded to integer levels, so the std
-    is sqrt(std^2 + 1/12)) are drawn from the generator once; each frame takes one bank at a random (dy, dx)
-    offset, both drawn from the same generator. A bank stores the noise as int8 (std at most NOISE_STD_MAX, so
-    the +-127 levels it holds cut off nothing but 4-sigma tails), and a frame is one saturating int8 pass over the
-    signed-form image (see SIGNED_OFFSET). A pixel's noise in two frames comes from different bank entries unless
-    bank and offset coincide (probability 1 / (banks * (pad + 1)^2)), so per pixel it is a fresh draw each frame
-    with the configured std (what the paper's per-pixel thresholds see). Two frames from the same bank are shifted
-    copies of each other, i.e. correlated at one spatial displacement; one bank is redrawn every
-    ``refill_interval`` frames so the sequence never cycles. All randomness comes from the generator: same seed,
-    same frames.
+    is sqrt(std^2 + 1/12)) are drawn once, each from a seed the generator draws (see ``noise_fill``); each frame
+    takes one bank at a random (dy, dx) offset, both drawn from the same generator. A bank stores the noise as int8
+    (std at most NOISE_STD_MAX, so the +-127 levels it holds cut off nothing but 4-sigma tails), and a frame is one
+    saturating int8 pass over the signed-form image (see SIGNED_OFFSET). A pixel's noise in two frames comes from
+    different bank entries unless bank and offset coincide (probability 1 / (banks * (pad + 1)^2)), so per pixel it
+    is a fresh draw each frame with the configured std (what the paper's per-pixel thresholds see). Two frames from
+    the same bank are shifted copies of each other, i.e. correlated at one spatial displacement; one bank is redrawn
+    every ``refill_interval`` frames so the sequence never cycles. All randomness comes from the generator: same
+    seed, same frames.
     """
 
     def __init__(self, width: int, height: int, config: DigitConfig, rng: np.random.Generator):
@@ -219,11 +192,8 @@ class NoiseBank:
                 self._fill(b)
 
     def _fill(self, b: int) -> None:
-        n = self.rng.standard_normal(self._banks.shape[1:], dtype=np.float32)
-        n *= self.std
-        np.rint(n, out=n)
-        np.clip(n, -_NOISE_LIMIT, _NOISE_LIMIT, out=n)
-        self._banks[b] = n
+        seed = self.rng.integers(0, 2**64, dtype=np.uint64)
+        fill_levels(self._banks[b].reshape(-1), seed, *level_tables(self.std))
 
     def apply(self, signed_image: np.ndarray) -> np.ndarray:
         """A new uint8 image: the signed-form image (see SIGNED_OFFSET) plus this frame's noise, saturated."""

@@ -16,7 +16,8 @@ indentation is formed on the stored points first and then warped (see ``depth``)
 tilt's coupling of height into the in-plane shift costs |z| x tilt: at the 0.06 rad allowed, 30 um for a point
 0.5 mm deep in the gel, 0.12 mm (1.6 px at QVGA) at the deepest points of a connector pressed 2 mm in. The field
 is rebuilt (exactly) once the link has moved so far that the stored window no longer covers the
-sensing area, tilted past FIELD_MAX_TILT_RAD, or approached by more than the height margin stored above the gel.
+sensing area, tilted past FIELD_MAX_TILT_RAD, or approached by more than the height margin stored above the gel
+(or moved away, if some stored heights were clamped at the floor).
 
 Heights are stored clamped to [start of the rays inside the gel, ``margin_m`` above it]: "no surface here" and
 "surface far above" are the same thing to the gel, and a bounded field interpolates without NaN/inf.
@@ -102,6 +103,7 @@ class HeightField:
         thickness_m: float,
         interpolate_heights: bool = False,
         border_m: float = FIELD_BORDER_M,
+        floor_m: float | None = None,
     ):
         # interpolate_heights: for point samples as coarse as the sample grid (rays), where interpolating the
         # clipped indentation would smear a curved contact's rim outwards by up to slope x pitch / 4 (40 um on
@@ -118,6 +120,11 @@ class HeightField:
         self._cols_all_below = float(self._col_min.max()) if self.heights.size else 0.0
         self._lowest = float(self._row_min.min()) if self.heights.size else 0.0
         self.f0, self.g0 = int(f0), int(g0)
+        # A link that moves away from the gel keeps every stored height exact (the ones clamped at the margin only
+        # get further out of reach), unless some were clamped at the floor (``floor_m``, where the rays start):
+        # those may stand for a surface deeper still. Without floor-clamped heights the field allows any retreat.
+        floor_clamped = floor_m is None or (self.heights.size > 0 and self._lowest <= floor_m + 1e-9)
+        self._max_retreat_m = 0.8 * FIELD_MARGIN_M if floor_clamped else float("inf")
         # The stored points' gel coordinates (float32 is exact to 1 nm here), and the GEMM operands of ``depth``
         # whose constant column and row of ones are set once.
         n_rows, n_cols = self.heights.shape if self.heights.size else (0, 0)
@@ -154,11 +161,13 @@ class HeightField:
             return None
         hx, hy = self.half_extent_m
         border = self.border_m - max(self.grid.pitch_x_m, self.grid.pitch_y_m)
-        reach = 0.8 * FIELD_MARGIN_M
+        reach, retreat = 0.8 * FIELD_MARGIN_M, self._max_retreat_m
         for cx, cy in self._corner_list:
-            # Where the sensing corner was in the stored field, and how far the stored heights moved down there.
+            # Where the sensing corner was in the stored field, and how far the stored heights moved down there
+            # (up: the link approached the gel, which the stored margin bounds).
+            up = cx * d20 + cy * d21 + e2
             if (abs(cx * d00 + cy * d01 + e0) > hx + border or abs(cx * d10 + cy * d11 + e1) > hy + border
-                    or abs(cx * d20 + cy * d21 + e2) > reach):
+                    or up > reach or -up > retreat):
                 return None
         return d, e
 

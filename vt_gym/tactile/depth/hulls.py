@@ -8,10 +8,32 @@ from __future__ import annotations
 
 import numpy as np
 
+from vt_gym.tactile.depth.hull_raster import raster_lower_faces
 from vt_gym.tactile.depth.primitives import Shape
+
+# Hulls by their points' bytes: a shape's hull is the same in every sensor, episode and body id (the env builds two
+# sensors per reset, each reading the object's mesh anew). Small: a scene holds a handful of convex meshes.
+_HULLS: dict[bytes, tuple[np.ndarray, np.ndarray] | None] = {}
+_HULLS_SIZE = 64
 
 
 def convex_hull(points: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The convex hull of ``points`` (N, 3), computed once per distinct point set (read-only arrays)."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    key = pts.shape[0].to_bytes(8, "little") + pts.tobytes()
+    if key in _HULLS:
+        return _HULLS[key]
+    hull = _incremental_hull(pts)
+    if hull is not None:
+        for a in hull:
+            a.setflags(write=False)
+    if len(_HULLS) >= _HULLS_SIZE:
+        _HULLS.pop(next(iter(_HULLS)))
+    _HULLS[key] = hull
+    return hull
+
+
+def _incremental_hull(points: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """Incremental 3D convex hull: (vertices, outward triangles), or None if the points are (nearly) flat."""
     pts = np.unique(points, axis=0)
     if len(pts) < 4:
@@ -84,10 +106,18 @@ def lower_faces(s: Shape, centre: np.ndarray, srot: np.ndarray) -> tuple[np.ndar
 def hull_entry_height(faces: tuple[np.ndarray, ...], gx: np.ndarray, gy: np.ndarray, pitch: float) -> np.ndarray:
     """Gel height where vertical rays at (gx, gy) enter the hull through one of its ``lower_faces``.
 
-    Points are binned on a ``pitch`` grid and each face is tested only against the points in the bins its
-    bounding box overlaps (a face covers a few samples).
+    On a grid (``gx`` one row, ``gy`` one column: a height field) the compiled z-buffer scans each face's bounding
+    box. Elsewhere (sub-samples) points are binned on a ``pitch`` grid and each face is tested only against the
+    points in the bins its bounding box overlaps (a face covers a few samples).
     """
     tri, normal, offset = faces[0], faces[1], faces[2]
+    if gx.ndim == 2 and gy.ndim == 2 and gx.shape[0] == 1 and gy.shape[1] == 1:
+        xs = np.ascontiguousarray(gx[0], dtype=np.float64)
+        ys = np.ascontiguousarray(gy[:, 0], dtype=np.float64)
+        grid = np.full((ys.size, xs.size), np.inf)
+        raster_lower_faces(np.ascontiguousarray(tri, dtype=np.float64), np.ascontiguousarray(normal, dtype=np.float64),
+                           np.ascontiguousarray(offset, dtype=np.float64), xs, ys, grid)
+        return grid
     shape = np.broadcast(gx, gy).shape
     x = np.broadcast_to(gx, shape).ravel()
     y = np.broadcast_to(gy, shape).ravel()

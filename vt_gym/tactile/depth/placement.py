@@ -6,15 +6,14 @@ from typing import NamedTuple
 
 import numpy as np
 
+from vt_gym.tactile.depth.box_raster import lower_to_box_entry, place_boxes
 from vt_gym.tactile.depth.hulls import hull_entry_height, lower_faces
 from vt_gym.tactile.depth.primitives import (
     BOX,
-    BOX_EDGES,
-    CORNER_SIGNS,
     HULL,
+    KERNEL_KIND,
     Shape,
     below_plane_window,
-    box_entry_height_grid,
     entry_height,
 )
 from vt_gym.tactile.depth.sampling import GelSamples
@@ -62,25 +61,29 @@ def _place_boxes(
     origin: np.ndarray, rot: np.ndarray, com_pos: np.ndarray, com_rot: np.ndarray, boxes: list[Shape],
     lift_m: float,
 ) -> list[PlacedShape]:
-    """``place_shapes`` for boxes, vectorised over them (the per-shape NumPy calls on 3-vectors cost ~30 us each)."""
-    pos = np.array([b.pos for b in boxes])
-    axes = rot.T @ com_rot
-    centres = (com_pos - origin) @ rot + pos @ axes.T
-    srots = np.matmul(axes, np.array([b.rot for b in boxes]))
-    half = np.array([b.half for b in boxes])
-    corners = centres[:, None, :] + np.einsum("nkj,nij->nki", CORNER_SIGNS * half[:, None, :], srots)
-    z = corners[..., 2] - lift_m  # heights in the lowered frame
-    a_z, b_z = z[:, BOX_EDGES[:, 0]], z[:, BOX_EDGES[:, 1]]
-    a_xy, b_xy = corners[:, BOX_EDGES[:, 0], :2], corners[:, BOX_EDGES[:, 1], :2]
-    cross = (a_z < 0.0) != (b_z < 0.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(cross, a_z / (a_z - b_z), 0.0)
-    # Candidate points of the below-plane part: corners below the plane and edges' crossings of it.
-    xy = np.concatenate([corners[..., :2], a_xy + t[..., None] * (b_xy - a_xy)], axis=1)
-    keep = np.concatenate([z < 0.0, cross], axis=1)[..., None]
-    lo = np.where(keep, xy, np.inf).min(axis=1)
-    hi = np.where(keep, xy, -np.inf).max(axis=1)
-    return [PlacedShape(b, centres[n], srots[n], None, (lo[n], hi[n])) for n, b in enumerate(boxes) if keep[n].any()]
+    """``place_shapes`` for boxes, all at once in one compiled pass (per-shape NumPy calls on 3-vectors cost ~30 us
+    each)."""
+    pos, rots, half = _box_stack(boxes)
+    centres, srots, lo, hi, below = place_boxes(origin, rot, com_pos, com_rot, pos, rots, half, float(lift_m))
+    return [PlacedShape(b, centres[n], srots[n], None, (lo[n], hi[n])) for n, b in enumerate(boxes) if below[n]]
+
+
+# A link's boxes stacked once, keyed by the boxes' ids (an entry holds the shapes, so no id is reused while cached).
+_BOX_STACKS: dict[tuple[int, ...], tuple[list[Shape], tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+_BOX_STACKS_SIZE = 256
+
+
+def _box_stack(boxes: list[Shape]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    key = tuple(map(id, boxes))
+    hit = _BOX_STACKS.get(key)
+    if hit is not None:
+        return hit[1]
+    stack = (np.array([b.pos for b in boxes], dtype=np.float64), np.array([b.rot for b in boxes], dtype=np.float64),
+             np.array([b.half for b in boxes], dtype=np.float64))
+    if len(_BOX_STACKS) >= _BOX_STACKS_SIZE:
+        _BOX_STACKS.pop(next(iter(_BOX_STACKS)))
+    _BOX_STACKS[key] = (list(boxes), stack)  # holds the shapes: their ids stay theirs while cached
+    return stack
 
 
 def placed_window(placed: list[PlacedShape]) -> tuple[np.ndarray, np.ndarray]:
@@ -107,6 +110,9 @@ def shape_indentation(
     if not grid:  # sub-samples (N, sub, sub) around N sample points: select whole points per shape
         cx = np.broadcast_to(gx, shape).reshape(shape[0], -1).mean(axis=1)
         cy = np.broadcast_to(gy, shape).reshape(shape[0], -1).mean(axis=1)
+    if grid:
+        grid_x = np.ascontiguousarray(gx[0], dtype=np.float64)
+        grid_y = np.ascontiguousarray(gy[:, 0], dtype=np.float64)
     for s, centre, srot, faces, window in placed:
         (x0, y0), (x1, y1) = window
         x0, x1, y0, y1 = x0 - pitch_x_m, x1 + pitch_x_m, y0 - pitch_y_m, y1 + pitch_y_m
@@ -122,10 +128,11 @@ def shape_indentation(
             if sub.size == 0:
                 continue
             sx, sy = gx[sub], gy[sub]
+        if grid and s.kind == BOX:  # compiled, in place
+            lower_to_box_entry(s.half, centre, srot, grid_x[j0:j1], grid_y[i0:i1], samples.z_from_m, z[i0:i1, j0:j1])
+            continue
         if faces is not None:
             height = hull_entry_height(faces, sx, sy, samples.bin_m) + hull_lift_m
-        elif grid and s.kind == BOX:
-            height = box_entry_height_grid(s, centre, srot, sx[0], sy[:, 0], samples.z_from_m)
         else:
             height = entry_height(s, centre, srot, sx, sy, samples.z_from_m)
         if grid:  # a view: in place
@@ -134,3 +141,16 @@ def shape_indentation(
         else:  # an index array selects a copy
             z[sub] = np.minimum(z[sub], height)
     return z if raw else np.clip(-z, 0.0, samples.config.gel_thickness_m)
+
+
+def kernel_shapes(placed: list[PlacedShape], pitch_x_m: float, pitch_y_m: float) -> tuple[np.ndarray, ...]:
+    """Placed primitives (no hulls) as the arrays of ``primitive_kernels.exact_indentation``: kinds, radii, half
+    sizes, centres, axes and windows (x0, x1, y0, y1) widened by a pitch, as ``shape_indentation`` widens them."""
+    kinds = np.array([KERNEL_KIND[p.shape.kind] for p in placed], dtype=np.int64)
+    radii = np.array([p.shape.radius for p in placed], dtype=np.float64)
+    halves = np.array([p.shape.half for p in placed], dtype=np.float64).reshape(-1, 3)
+    centres = np.array([p.centre for p in placed], dtype=np.float64).reshape(-1, 3)
+    srots = np.array([p.axes for p in placed], dtype=np.float64).reshape(-1, 3, 3)
+    windows = np.array([(p.window[0][0] - pitch_x_m, p.window[1][0] + pitch_x_m, p.window[0][1] - pitch_y_m,
+                         p.window[1][1] + pitch_y_m) for p in placed], dtype=np.float64).reshape(-1, 4)
+    return kinds, radii, halves, centres, srots, windows

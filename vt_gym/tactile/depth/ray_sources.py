@@ -129,7 +129,7 @@ class RayFieldSource:
         z[ids != self.body] = np.inf
         heights = np.clip(z.reshape(g1 - g0, f1 - f0), samples.z_from_m, FIELD_MARGIN_M)
         return HeightField(heights, f0, g0, grid, rel_pos, rel_rot, hx_hy, thickness,
-                           interpolate_heights=True, border_m=RAY_FIELD_BORDER_M)
+                           interpolate_heights=True, border_m=RAY_FIELD_BORDER_M, floor_m=samples.z_from_m)
 
 
 def _links_xy_bounds(

@@ -13,7 +13,14 @@ import numpy as np
 from vt_gym.sim.client import BoundClient
 from vt_gym.tactile.depth.frames import in_gel, link_pose
 from vt_gym.tactile.depth.height_field import FIELD_BORDER_M, FIELD_MARGIN_M, HeightField
-from vt_gym.tactile.depth.placement import PlacedShape, place_shapes, placed_window, shape_indentation
+from vt_gym.tactile.depth.placement import (
+    PlacedShape,
+    kernel_shapes,
+    place_shapes,
+    placed_window,
+    shape_indentation,
+)
+from vt_gym.tactile.depth.primitive_kernels import exact_indentation
 from vt_gym.tactile.depth.primitives import Shape
 from vt_gym.tactile.depth.reuse import PartCache
 from vt_gym.tactile.depth.sampling import GelSamples
@@ -60,6 +67,25 @@ class ExactLinkSource:
         i1 = min(len(ys), int(np.searchsorted(ys, hi[1], side="right")) + 1)
         if j1 <= j0 or i1 <= i0:
             return None
+        cfg = samples.config
+        if all(p.hull_faces is None for p in placed):  # primitives only: one compiled pass
+            depth = exact_indentation(*kernel_shapes(placed, samples.pitch_x_m, samples.pitch_y_m), xs[j0:j1],
+                                      ys[i0:i1], samples.z_from_m, cfg.gel_thickness_m, int(cfg.supersample),
+                                      cfg.supersample_threshold_m, samples.pitch_x_m, samples.pitch_y_m)
+            if not depth.any():
+                return None
+        else:
+            depth = self._measure_with_hulls(placed, i0, i1, j0, j1)
+            if depth is None:
+                return None
+        if self.scale != 1.0:
+            depth *= self.scale
+        return i0, j0, depth.astype(np.float32)
+
+    def _measure_with_hulls(self, placed: list[PlacedShape], i0: int, i1: int, j0: int, j1: int) -> np.ndarray | None:
+        """``_measure``'s indentation when a hull is among the shapes (NumPy rasteriser and sub-sample pass)."""
+        samples = self._samples
+        xs, ys = samples.xs_m, samples.ys_m
         depth = shape_indentation(placed, xs[j0:j1][None, :], ys[i0:i1][:, None], samples)
         if not depth.any():
             return None
@@ -74,9 +100,7 @@ class ExactLinkSource:
                 sx = xs[j0 + fj][:, None, None] + offs[None, None, :] * samples.pitch_x_m
                 sy = ys[i0 + fi][:, None, None] + offs[None, :, None] * samples.pitch_y_m
                 depth[fi, fj] = shape_indentation(placed, sx, sy, samples).mean(axis=(1, 2))
-        if self.scale != 1.0:
-            depth *= self.scale
-        return i0, j0, depth.astype(np.float32)
+        return depth
 
 
 class ShapeFieldSource:
@@ -119,7 +143,7 @@ class ShapeFieldSource:
         z = shape_indentation(placed, gx, gy, samples, raw=True, hull_lift_m=FIELD_MARGIN_M)
         heights = np.clip(z, samples.z_from_m, FIELD_MARGIN_M)
         return HeightField(heights, f0, g0, fine, rel_pos, rel_rot, samples.half_extent_m,
-                           samples.config.gel_thickness_m)
+                           samples.config.gel_thickness_m, floor_m=samples.z_from_m)
 
 
 def second_difference(d: np.ndarray) -> np.ndarray:

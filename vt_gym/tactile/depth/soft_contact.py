@@ -17,6 +17,7 @@ from vt_gym.sim.client import BoundClient
 from vt_gym.tactile.depth.discovery import BodyInfo, user_float
 from vt_gym.tactile.depth.sampling import GelSamples
 from vt_gym.tactile.depth.source import Imprint
+from vt_gym.tactile.depth.splats import splat_paraboloids
 
 # Contacts within GEL_CONTACT_Z_M of the gel plane press on this gel; the DIGIT gel is nearly incompressible.
 GEL_CONTACT_Z_M = 3e-3
@@ -89,13 +90,11 @@ class SoftBodySource:
             return None
         gx = xs[j0:j1]
         gy = ys[i0:i1]
-        depth = np.zeros((gy.size, gx.size))
-        inv_r2 = 1.0 / (r * r)
-        for chunk in range(0, len(c), 64):  # paraboloid footprint per node / contact, max-combined
-            p = c[chunk:chunk + 64]
-            d2 = (gy[None, :, None] - p[:, 1, None, None]) ** 2 + (gx[None, None, :] - p[:, 0, None, None]) ** 2
-            foot = h[chunk:chunk + 64, None, None] * np.clip(1.0 - d2 * inv_r2[chunk:chunk + 64, None, None], 0.0, None)
-            np.maximum(depth, foot.max(0), out=depth)
+        # paraboloid footprint per node / contact, max-combined
+        f64 = np.float64
+        depth = splat_paraboloids(np.ascontiguousarray(c[:, 0], f64), np.ascontiguousarray(c[:, 1], f64),
+                                  np.ascontiguousarray(h, f64), np.ascontiguousarray(r, f64),
+                                  np.ascontiguousarray(gx, f64), np.ascontiguousarray(gy, f64))
         if not depth.any():
             return None
         return Imprint((i0, j0, depth.astype(np.float32)), (body,))
