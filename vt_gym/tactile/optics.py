@@ -183,17 +183,20 @@ class NoiseBank:
         self.reseed(rng)
 
     def reseed(self, rng: np.random.Generator) -> None:
-        """Use ``rng`` from now on and redraw every bank from it."""
+        """Use ``rng`` from now on; every bank is redrawn from it when a frame first picks it.
+
+        Drawing a bank on first use instead of here keeps a sensor's construction (every env reset makes two) to a
+        fraction of a millisecond; the frames are the same distribution, and the same seed gives the same frames.
+        """
         self.rng = rng
         self._frames = 0
         self._next_refill = 0
-        if self.std > 0.0:
-            for b in range(self.n_banks):
-                self._fill(b)
+        self._stale = [self.std > 0.0] * self.n_banks
 
     def _fill(self, b: int) -> None:
         seed = self.rng.integers(0, 2**64, dtype=np.uint64)
         fill_levels(self._banks[b].reshape(-1), seed, *level_tables(self.std))
+        self._stale[b] = False
 
     def apply(self, signed_image: np.ndarray) -> np.ndarray:
         """A new uint8 image: the signed-form image (see SIGNED_OFFSET) plus this frame's noise, saturated."""
@@ -206,5 +209,7 @@ class NoiseBank:
         # One uniform draw picks bank and offsets (Generator.random costs a fraction of Generator.integers)
         b, rest = divmod(min(int(self.rng.random() * self._choices), self._choices - 1), (self.pad + 1) ** 2)
         dy, dx = divmod(rest, self.pad + 1)
+        if self._stale[b]:
+            self._fill(b)
         bank = self._banks[b, dy:dy + self.height, dx:dx + self.width]
         return to_unsigned(cv2.add(signed_image, bank))
