@@ -3,9 +3,10 @@ images included, rewards, flags and every numeric info value), bit for bit.
 
 Three ways an episode could pick up state it should not: from an env built earlier in the same process, from an env
 stepped at the same time (as gymnasium's SyncVectorEnv steps its envs in turn), and from the env's own earlier
-episode (a second ``reset`` with the same seed, as a vector env's autoreset or an evaluation worker does). The last
-one caught PyBullet handing every soft body loaded after the first episode a stray mass-spring force (see
-``SoftFruit.spawn``).
+episodes (a later ``reset``, as a vector env's autoreset or an evaluation worker does). The last one caught PyBullet
+handing every soft body loaded after the first episode a stray mass-spring force (see ``SoftFruit.spawn``), and it
+guards the persistent world (vt_gym.sim.scene: the robot is loaded once, the settled world restored or the object
+re-spawned): contacts, constraints and bodies an earlier episode left behind must not reach the next one.
 
 The actions come from ScriptedGrasp, closing fast enough that both fingers touch the object within the short
 episodes here, so contact, squeeze and the tactile imprint are part of what is compared.
@@ -168,3 +169,37 @@ def test_a_second_episode_with_the_same_seed_repeats_the_first(env_id: str) -> N
         _assert_same_episode(first, _episode(env, n), f"{env_id}: second episode of one env")
     finally:
         env.close()
+
+
+def _squeeze_until_damaged(env: gym.Env, seed: int, n_steps: int) -> dict[str, Any]:
+    """An episode that closes the gripper at full speed: it ends early by damage where the object can break (the
+    glass is crushed, the egg broken, a fruit bursts) and leaves the fingers pressed into the object otherwise."""
+    _, info = env.reset(seed=seed)
+    for _ in range(n_steps):
+        _, _, terminated, truncated, info = env.step(np.array([0.0, 0.0, 0.0, -1.0], dtype=np.float32))
+        if terminated or truncated:
+            break
+    return info
+
+
+@pytest.mark.parametrize("env_id", vt_gym.ENV_IDS)
+def test_a_reused_env_repeats_a_fresh_envs_episode(env_id: str) -> None:
+    """Episodes with other seeds first (one crushing the object, one grasping it), then SEED: the episode of a fresh
+    env's first reset, bit for bit."""
+    n = _n_steps(env_id)
+    fresh = _make(env_id)
+    try:
+        reference = _episode(fresh, n)
+    finally:
+        fresh.close()
+    reused = _make(env_id)
+    try:
+        squeezed = _squeeze_until_damaged(reused, SEED + 1, 2 * n if n > BUNCH_STEPS else n)
+        if env_id == "vt_gym/LiftGlass-v0":
+            assert squeezed["damaged"], "the glass should have been crushed: the test covers an episode ended early"
+        rollout = _Rollout(reused, SEED + 2)
+        for _ in range(n):
+            rollout.step()
+        _assert_same_episode(reference, _episode(reused, n), f"{env_id}: reused env")
+    finally:
+        reused.close()

@@ -1,8 +1,8 @@
 """The Gymnasium env of every task: action -> task command -> Cartesian/gripper targets -> scene physics -> sensors.
 
-One env owns one Scene (its PyBullet DIRECT client) and one Task. ``reset`` loads the scene for the episode (soft
-bodies cannot be restored from a saved state) and lets the task place the robot; ``step`` applies one control step
-(one tactile frame). All randomness, the DIGIT noise included, comes from ``self.np_random``.
+One env owns one Scene (its PyBullet DIRECT client) and one Task. ``reset`` readies the scene for the episode (built
+once per env, then restored or re-spawned: vt_gym.sim.scene) and lets the task place the robot; ``step`` applies one
+control step (one tactile frame). All randomness, the DIGIT noise included, comes from ``self.np_random``.
 """
 
 from __future__ import annotations
@@ -72,7 +72,9 @@ class TactileManipulationEnv(gym.Env):
         self._tactile_config = tactile.digit_kwargs()
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
         self.observation_space = spaces.Dict(self._observation_spaces())
-        self.scene = Scene(spec.physics, spec.robot)
+        # The arm's visual meshes are most of the robot's load time: only a world that is drawn loads them (render, or
+        # the bunch's camera, where the parked arm is out of view but kept so its images stay as they were).
+        self.scene = Scene(spec.physics, spec.robot, robot_visuals=render_mode is not None or spec.pipeline is not None)
         self._closed = False
         self._loaded = False
         self.sensors: list = []
@@ -96,7 +98,7 @@ class TactileManipulationEnv(gym.Env):
         super().reset(seed=seed)
         self._check_open()
         scene = self.scene
-        scene.load(self.task.make_object(), self.np_random)
+        scene.load(self.task.make_object, self.np_random)
         self._t = 0.0
         events = self.task.initialize_episode(scene, self.np_random)
         self.sensors = self._make_sensors() if self._tactile_enabled else []

@@ -144,6 +144,7 @@ class GrapeBunch:
     """
 
     PARAMETER_NAMES: tuple[str, ...] = (*(f.name for f in fields(GrapeBunchParams)), *_FEM_KEYS)
+    restorable = False  # soft berries, and a layout drawn from the rng: every episode spawns a new bunch
 
     def __init__(self, **kwargs: Any) -> None:
         params = build_dataclass(GrapeBunchParams, kwargs, "GrapeBunch", passed_on=_FEM_KEYS)
@@ -241,6 +242,18 @@ class GrapeBunch:
     def mark_rest(self) -> None:
         for berry in self.berries:
             berry.mark_rest()
+
+    def despawn(self) -> None:
+        """Remove every berry still on the bunch, the back row and the rachis markers from the world."""
+        if self._client is None:
+            return
+        for i, berry in enumerate(self.berries):
+            if i not in self._removed:  # a released berry left the world already
+                berry.despawn()
+        for body in (*self.back_ids, *self.marker_ids):
+            self._client.removeBody(body)
+        self.berries, self.back_ids, self.marker_ids = [], [], []
+        self._client, self._target = None, None
 
     # ------------------------------------------------------------------------------------------------- targets
     def attached_indices(self) -> list[int]:

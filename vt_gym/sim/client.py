@@ -53,7 +53,7 @@ def make_client(physics: PhysicsConfig) -> BulletClient:
 def build_world(client: BulletClient, physics: PhysicsConfig) -> int:
     """Reset ``client`` to an empty world with a ground plane; returns the plane's body id.
 
-    A soft body cannot be restored by saveState/restoreState, so every reset rebuilds the scene from here.
+    An env does this once, at its first reset: later resets keep the world and its robot (vt_gym.sim.scene).
     """
     if physics.deformable:
         client.resetSimulation(pybullet.RESET_USE_DEFORMABLE_WORLD)

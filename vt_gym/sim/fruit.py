@@ -245,15 +245,20 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 _SCALED_MESH_DIR: Path | None = None
 
 
+@functools.lru_cache(maxsize=64)
 def _mesh_for(mesh_path: Path, semi_axes_m: tuple[float, float, float]) -> tuple[Path, TetMesh]:
-    """The VTK file to load for the requested size: the file itself, or a copy rescaled per axis (cached on disk)."""
+    """The VTK file to load for the requested size: the file itself, or a copy rescaled per axis (cached on disk).
+
+    Cached per shape (every reset spawns a fruit, and a bunch several of the same few sizes): the mesh's arrays are
+    shared, so they are read-only.
+    """
     global _SCALED_MESH_DIR
     mesh = read_vtk(mesh_path)
     extent = (mesh.nodes_m.max(axis=0) - mesh.nodes_m.min(axis=0)) / 2.0
     factors = np.asarray(semi_axes_m, dtype=float) / extent
     if np.allclose(factors, 1.0, rtol=1e-6, atol=0.0):
-        return mesh_path, mesh
-    mesh = scaled(mesh, tuple(factors))
+        return mesh_path, _read_only(mesh)
+    mesh = _read_only(scaled(mesh, tuple(factors)))
     digest = hashlib.sha1(mesh_path.read_bytes() + np.asarray(semi_axes_m, dtype=float).tobytes()).hexdigest()[:16]
     if _SCALED_MESH_DIR is None:
         _SCALED_MESH_DIR = Path(tempfile.mkdtemp(prefix="vt_gym_meshes_"))
@@ -261,6 +266,12 @@ def _mesh_for(mesh_path: Path, semi_axes_m: tuple[float, float, float]) -> tuple
     if not out.exists():
         write_vtk(mesh, out, f"{mesh_path.name} rescaled to semi-axes {tuple(semi_axes_m)} m")
     return out, mesh
+
+
+def _read_only(mesh: TetMesh) -> TetMesh:
+    mesh.nodes_m.flags.writeable = False
+    mesh.tets.flags.writeable = False
+    return mesh
 
 
 class SoftFruit:
@@ -291,6 +302,8 @@ class SoftFruit:
 
     # The keyword parameters (the env offers them as gym.make overrides; vt_gym.tasks reads this).
     PARAMETER_NAMES: tuple[str, ...] = tuple(f.name for f in fields(SoftFruitParams))
+    # restoreState does not restore soft bodies: every episode despawns the last fruit and spawns a new one.
+    restorable = False
 
     def __init__(self, **kwargs: Any) -> None:
         params = build_dataclass(SoftFruitParams, kwargs, "SoftFruit")
@@ -352,7 +365,7 @@ class SoftFruit:
         centre = self.position_m.copy()
         if self.position_noise_m > 0.0:
             centre = centre + rng.uniform(-self.position_noise_m, self.position_noise_m, size=3)
-        vtk_path, mesh = _mesh_for(self.mesh_file, self.semi_axes_m)
+        vtk_path, mesh = _mesh_for(self.mesh_file, tuple(float(v) for v in self.semi_axes_m))
         mu, lam = _lame_for_bullet(self.young_modulus_pa, self.poisson_ratio)
         with quiet_c_stdout():
             # The explicit zero mass-spring keeps episodes reproducible. PyBullet's server reads the spring
@@ -434,6 +447,20 @@ class SoftFruit:
         self.branch_id = client.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=vis,
                                                 basePosition=branch_centre.tolist(),
                                                 baseOrientation=_quat_z_to(across / np.linalg.norm(across)))
+
+    def despawn(self) -> None:
+        """Remove the fruit, its anchors and its markers from the world (the scene spawns a new fruit next)."""
+        client = self._client
+        if client is None:
+            return
+        for anchor in self._anchor_ids:  # before the body: an anchor refers to one of its nodes
+            client.removeConstraint(anchor)
+        self._anchor_ids = []
+        for body in (self.body_id, getattr(self, "pedicel_id", -1), getattr(self, "branch_id", -1)):
+            if body >= 0:
+                client.removeBody(body)
+        self.body_id = self.pedicel_id = self.branch_id = -1
+        self._client = None
 
     def _read_nodes(self) -> np.ndarray:
         assert self._client is not None

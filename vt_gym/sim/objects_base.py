@@ -1,9 +1,10 @@
 """The contract every manipulated object (rigid or FEM soft body) fulfils.
 
-The env owns one object per task. It spawns it once per reset, calls ``on_physics_step`` after every physics
-substep (where events such as "unplugged", "detached" or "burst" are decided from what PyBullet reports), and
-reads ``status`` at the end of each control step. Objects never read the policy or the tactile images: data
-flows one way, scene -> env -> observation.
+The env owns one object per task. The scene spawns it at the first reset; at a later one it restores the settled
+world and ``rearm``s a ``restorable`` object, or ``despawn``s the old object and spawns a new one (vt_gym.sim.scene).
+It calls ``on_physics_step`` after every physics substep (where events such as "unplugged", "detached" or "burst"
+are decided from what PyBullet reports), and reads ``status`` at the end of each control step. Objects never read
+the policy or the tactile images: data flows one way, scene -> env -> observation.
 """
 
 from __future__ import annotations
@@ -53,7 +54,13 @@ class ObjectStatus:
 
 
 class SceneObject(Protocol):
-    """One manipulated object; see the module docstring for the call order."""
+    """One manipulated object; see the module docstring for the call order.
+
+    ``restorable``: the spawn draws nothing from the rng and an episode changes nothing restoreState does not put
+    back but what ``rearm`` undoes (rigid objects); otherwise (soft bodies, rng-drawn layouts) every reset respawns.
+    """
+
+    restorable: bool
 
     def grasped_body(self) -> int:
         """The PyBullet body the fingers act on: its contacts are the grip, its motion the task's progress."""
@@ -63,6 +70,12 @@ class SceneObject(Protocol):
 
     def mark_rest(self) -> None:
         """Take the current (settled) pose as the rest pose that success, drop and damage are measured from."""
+
+    def rearm(self) -> None:
+        """(restorable) Undo what an episode changed beyond the bodies' states (a removed constraint, ...)."""
+
+    def despawn(self) -> None:
+        """(not restorable) Remove every body, anchor and constraint the spawn created from the world."""
 
     def grasp_point(self) -> np.ndarray:
         """World position (m) the gripper's gel centres should close on at the pre-grasp pose."""

@@ -28,10 +28,16 @@ MAX_OBJECT_SPEED_M_S = 20.0  # nothing in these tasks moves faster than a droppe
 
 
 class _RigidObject:
-    """Shared bookkeeping: rest pose, squeeze force, break test, drop test."""
+    """Shared bookkeeping: rest pose, squeeze force, break test, drop test.
+
+    ``restorable``: the spawn draws nothing from the rng and an episode changes only body states (which PyBullet's
+    restoreState puts back) and what ``rearm`` undoes, so the scene spawns and settles the object once per env and
+    restores that settled world at every later reset (vt_gym.sim.scene).
+    """
 
     break_force_n: float = math.inf
     damage_word: str = "broken"
+    restorable: bool = True
 
     def __init__(self) -> None:
         self.body_id = -1
@@ -48,6 +54,9 @@ class _RigidObject:
         self._base_velocity = bound(client, "getBaseVelocity")
         self._constraint_state = bound(client, "getConstraintState")
         self.mark_rest()
+
+    def rearm(self) -> None:
+        """Undo what an episode changed beyond the bodies' states, after the scene restored the settled world."""
 
     def mark_rest(self) -> None:
         """Take the current pose as the rest pose events are measured from (called after settling)."""
@@ -179,7 +188,8 @@ class Connector(_RigidObject):
     """Plug held in its socket by friction, modelled elasto-plastically: a fixed constraint capped at
     ``holding_force_n`` holds the plug like a stiff spring (stiction); once the constraint saturates, its anchor
     slides along with the plug, keeping the force at the cap (kinetic friction) instead of springing the plug back.
-    Removed once the plug is out past the insertion depth: unplugged."""
+    Removed once the plug is out past the insertion depth: unplugged; ``rearm`` creates it anew for the next episode.
+    """
 
     def __init__(self, **params: float) -> None:
         super().__init__()
@@ -233,6 +243,14 @@ class Connector(_RigidObject):
         client.setCollisionFilterPair(self.body_id, self.socket_id, -1, -1, 0)
         for link in self.tactile_only_links:  # no contacts with anything (the DIGIT geometry still finds them)
             client.setCollisionFilterGroupMask(self.body_id, link, 0, 0)
+        self._spawn_z = centre_z
+        self._hold(client)
+        self._start(client)
+
+    def _hold(self, client: BulletClient) -> None:
+        """The plug held in its socket at its spawn height by a fixed constraint capped at ``holding_force_n``."""
+        p = self.params
+        x, y = p.position_m
         # Parent = plug, child = world (the socket is static): the child pivot is then a world position.
         self._hold_cid = client.createConstraint(
             self.body_id,
@@ -242,11 +260,16 @@ class Connector(_RigidObject):
             pybullet.JOINT_FIXED,
             [0, 0, 0],
             parentFramePosition=[0, 0, 0],
-            childFramePosition=[x, y, centre_z],
+            childFramePosition=[x, y, self._spawn_z],
         )
         client.changeConstraint(self._hold_cid, maxForce=p.holding_force_n)
-        self._anchor_z = self._last_z = centre_z
-        self._start(client)
+        self._anchor_z = self._last_z = self._spawn_z
+
+    def rearm(self) -> None:
+        """The hold as spawned (restoreState restores bodies, not constraints): a new one if the plug came out."""
+        if self._hold_cid is not None:
+            self.client.removeConstraint(self._hold_cid)
+        self._hold(self.client)
 
     def grasp_point(self) -> np.ndarray:
         p = self.params

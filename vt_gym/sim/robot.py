@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import re
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -76,8 +77,12 @@ class RobotParams(Params):
     base_position_m: tuple[float, float, float] = vector((-0.55, 0.0, 0.0), 3, -1.5, 1.5)
 
 
-def _assembled_urdf() -> Path:
-    """Write (once per content) the Panda URDF with DIGIT fingers into the temp dir and return its path."""
+def _assembled_urdf(visuals: bool = True) -> Path:
+    """Write (once per content) the Panda URDF with DIGIT fingers into the temp dir and return its path.
+
+    ``visuals=False`` drops every ``<visual>``: the kinematic twin is never drawn, and the arm's visual meshes are
+    nine tenths of a load (about 110 of 140 ms); the frames, masses and collision shapes stay the same.
+    """
     panda_dir = Path(pybullet_data.getDataPath()) / "franka_panda"
     text = (panda_dir / "panda.urdf").read_text()
     for name in ("panda_leftfinger", "panda_rightfinger", "panda_grasptarget"):
@@ -93,6 +98,8 @@ def _assembled_urdf() -> Path:
         '<child link="panda_grasptarget"/><origin rpy="0 0 0" xyz="0 0 0.105"/></joint>'
     )
     text = text.replace("</robot>", fingers + grasp_target + "\n</robot>")
+    if not visuals:
+        text = re.sub(r"<visual>.*?</visual>", "", text, flags=re.S)
     digest = hashlib.sha1(text.encode()).hexdigest()[:12]
     path = Path(tempfile.gettempdir()) / f"vt_gym_panda_digit_{digest}.urdf"
     if not path.exists():
@@ -119,19 +126,21 @@ class RobotReading:
 
 
 class PandaDigit:
-    """The robot in one client. Construct after the world is built; call ``reset`` at each episode start.
+    """The robot in one client, loaded once per env. Call ``reset`` at each episode start (``park`` while a new object
+    settles).
 
-    ``kinematics``: the arm's kinematic twin of an earlier robot of the same env (the world is rebuilt every
-    episode, the twin need not be); None builds one.
+    ``kinematics``: an existing kinematic twin of the same arm to share; None builds one. ``visuals``: load the arm's
+    visual meshes, for a world that is drawn (a camera, ``render``); without them the load takes a tenth of the time
+    (the first load in a process about 40 instead of 490 ms) and the physics is the same.
     """
 
     def __init__(self, client: BulletClient, params: RobotParams, time_step_s: float,
-                 kinematics: ArmKinematics | None = None) -> None:
+                 kinematics: ArmKinematics | None = None, visuals: bool = True) -> None:
         self.client = client
         self.params = params
         self.time_step_s = time_step_s
         self.body_id = client.loadURDF(
-            str(_assembled_urdf()),
+            str(_assembled_urdf(visuals)),
             basePosition=params.base_position_m,
             useFixedBase=True,
             flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
@@ -155,6 +164,7 @@ class PandaDigit:
             client, [entry for entry in weighted_links(client, self.body_id) if entry[1] >= 0], -gravity
         )
         self._link_states = bound(client, "getLinkStates")
+        self._reset_joints = bound(client, "resetJointStatesMultiDof")
         self._read_links = [self.hand_link, *self.gel_links, self.ee_link]
         self._link_state = bound(client, "getLinkState")
         self._inverse_kinematics = bound(client, "calculateInverseKinematics")
@@ -169,8 +179,8 @@ class PandaDigit:
         }
         self._configure_collisions_and_contacts()
         self.kinematics = kinematics or ArmKinematics(
-            _assembled_urdf(), params.base_position_m, self.arm_joints, len(self.arm_joints) + len(self.finger_joints),
-            self.ee_link,
+            _assembled_urdf(visuals=False), params.base_position_m, self.arm_joints,
+            len(self.arm_joints) + len(self.finger_joints), self.ee_link,
         )
         self._q_command = np.array(REST_POSE)
         # (m, rad) pose error of the last reset within the joint limits: large when the pose is out of reach
@@ -204,6 +214,16 @@ class PandaDigit:
             c.changeDynamics(self.body_id, joint, jointDamping=0.0, linearDamping=0.0, angularDamping=0.0)
 
     # ---------------------------------------------------------------- reset and control
+    def park(self) -> None:
+        """Every joint at its load position (arm upright above its base, far from any task object), still, motors
+        off: where the robot waits while a new object is spawned and settles. Always the same state, so the settle
+        does not depend on where the last episode left the arm. Limp, the arm sags by a few degrees in a settle's
+        0.25 s (with gravity), nowhere near an object, and its motors cost nothing there (position motors were a
+        third of a deformable world's settle); ``reset`` teleports it and commands its motors anew."""
+        self._set_joints(list(range(self.client.getNumJoints(self.body_id))), None)
+        self._motor_array(self.body_id, self.arm_joints, pybullet.VELOCITY_CONTROL, forces=[0.0] * 7)
+        self._commanded_target = None
+
     def reset(
         self, ee_position_m: np.ndarray, width_m: float, orientation: tuple[float, float, float, float] | None = None
     ) -> None:
@@ -212,28 +232,29 @@ class PandaDigit:
         ``orientation``: hand quaternion (x, y, z, w) kept by the IK from now on; None = DOWNWARD_ORIENTATION (every
         single-object task). A grasp sampler's pose (e.g. a side grasp in a grape bunch) passes its own.
         """
-        c = self.client
         self.kinematics.forget()
         self.orientation = DOWNWARD_ORIENTATION if orientation is None else tuple(float(v) for v in orientation)
-        for j, q in zip(self.arm_joints, REST_POSE):
-            c.resetJointState(self.body_id, j, q)
+        self._set_joints(self.arm_joints, REST_POSE)
         for _ in range(20):  # PyBullet's IK, with its pull towards REST_POSE, picks the arm's posture ...
             q = self._ik(ee_position_m)
-            for j, qj in zip(self.arm_joints, q):
-                c.resetJointState(self.body_id, j, qj)
+            self._set_joints(self.arm_joints, q)
         # ... and the Newton solve of vt_gym.sim.kinematics makes it exact inside the joint limits (from the rest
         # pose when PyBullet's solution lies outside them)
         self._q_command, *self.reset_residual = self.kinematics.reach(
             [np.array(q), np.array(REST_POSE)], np.asarray(ee_position_m, float), self.orientation
         )
-        for j, qj in zip(self.arm_joints, self._q_command):
-            c.resetJointState(self.body_id, j, qj)
-        for j in self.finger_joints:
-            c.resetJointState(self.body_id, j, width_m / 2.0)
+        self._set_joints(self.arm_joints, self._q_command.tolist())
+        self._set_joints(self.finger_joints, [width_m / 2.0] * 2)
         self.ee_target_m = np.asarray(ee_position_m, dtype=float).copy()
         self.width_target_m = float(width_m)
         self._commanded_target = None
         self.command_arm()
+
+    def _set_joints(self, joints: list[int], positions: Sequence[float] | None) -> None:
+        """Teleport ``joints`` to ``positions`` (None: zeros) at rest, in one command (one forward kinematics pass;
+        the same state as a resetJointState per joint, which cost most of a reset)."""
+        values = [[0.0]] * len(joints) if positions is None else [[float(q)] for q in positions]
+        self._reset_joints(self.body_id, joints, targetValues=values, targetVelocities=[[0.0]] * len(joints))
 
     def _ik(self, position: np.ndarray) -> list[float]:
         q = self._inverse_kinematics(

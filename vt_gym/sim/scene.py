@@ -15,7 +15,6 @@ import numpy as np
 from vt_gym.grasping.camera import DepthCamera
 from vt_gym.sim.client import PhysicsConfig, bound, build_world, make_client
 from vt_gym.sim.gravity import LinkForces, object_weights
-from vt_gym.sim.kinematics import ArmKinematics
 from vt_gym.sim.objects_base import GripState, ObjectStatus, SceneObject
 from vt_gym.sim.robot import PandaDigit, RobotParams, RobotReading
 
@@ -28,19 +27,24 @@ SubstepHook = Callable[[GripState, float], None]
 class Scene:
     """One PyBullet DIRECT client (never the global module state) with a Panda + DIGIT hand and one task object.
 
-    ``load`` builds the world for an episode; ``step`` runs one control step of physics substeps. Per substep, in
+    ``load`` readies the world for an episode; ``step`` runs one control step of physics substeps. Per substep, in
     this order: the gripper drive, the objects' weights (rigid worlds), one physics step, the grip measurement, the
     object's events, then every hook added with ``add_substep_hook`` (called with the grip and the substep's dt).
     """
 
-    def __init__(self, physics: PhysicsConfig, robot_params: RobotParams) -> None:
+    def __init__(self, physics: PhysicsConfig, robot_params: RobotParams, *, robot_visuals: bool = True) -> None:
+        """``robot_visuals``: whether anything will draw the world (``render``, a camera); see ``PandaDigit``."""
         self.physics = physics
         self.robot_params = robot_params
+        self.robot_visuals = robot_visuals
         self.client = make_client(physics)
         self._step_simulation = bound(self.client, "stepSimulation")
         self._base_pose = bound(self.client, "getBasePositionAndOrientation")
-        self._kinematics: ArmKinematics | None = None  # the arm's kinematic twin, kept across episodes
         self._weights: LinkForces | None = None
+        self._save_state = bound(self.client, "saveState")
+        self._restore_state = bound(self.client, "restoreState")
+        self._settled_state: int | None = None  # saveState of the settled world, for an object that is restorable
+        self._flush_contacts = False
         self._hooks: list[SubstepHook] = []
         self.robot: PandaDigit | None = None
         self.object: SceneObject | None = None
@@ -48,20 +52,65 @@ class Scene:
         self._closed = False
 
     # ------------------------------------------------------------------ building
-    def load(self, obj: SceneObject, rng: np.random.Generator) -> None:
-        """An empty world with ``obj`` spawned and settled, and the robot loaded (placed by the task afterwards)."""
-        build_world(self.client, self.physics)
+    def load(self, make_object: Callable[[], SceneObject], rng: np.random.Generator) -> None:
+        """The world of a new episode: the task's object spawned and settled beside the robot, which the task places
+        afterwards. Whatever the env's earlier episodes did, the world is the one a fresh env starts from.
+
+        The first episode builds the world as it always was (``_build``). Later episodes keep the robot and the plane
+        and either restore the saved settled world (``_restore``: a ``restorable`` object, the rigid ones) or spawn
+        and settle a new object beside the parked robot (``_respawn``: soft bodies, which restoreState cannot
+        restore, and rng-drawn layouts). Either way the episode is bit-identical to a fresh env's
+        (tests/test_determinism.py, tests/test_resets.py).
+        """
         self._hooks = []
+        self.unstable_cause = ""
+        if self._settled_state is not None:
+            self._restore()
+        elif self.robot is None:
+            self._build(make_object(), rng)
+        else:
+            self._respawn(make_object(), rng)
+
+    def _build(self, obj: SceneObject, rng: np.random.Generator) -> None:
+        """Plane, object, 0.25 s of settling, then the robot (a URDF load of 25-75 ms, without or with its visual
+        meshes); the settled world saved if the object is restorable."""
+        build_world(self.client, self.physics)
+        self._spawn(obj, rng)
+        self.robot = PandaDigit(self.client, self.robot_params, self.physics.time_step_s, visuals=self.robot_visuals)
+        self._weights = self._weights_as_forces()
+        if getattr(obj, "restorable", False):
+            self._settled_state = self._save_state()
+            self._flush_contacts = not self.client.getContactPoints()
+
+    def _restore(self) -> None:
+        """The saved settled world: every body's state and the contact caches (about 0.01 ms), then the object's
+        constraints and bookkeeping as they were after the settle."""
+        self._restore_state(self._settled_state)
+        if self._flush_contacts:
+            # restoreState syncs the contact caches only if the saved world had contacts; without, the last
+            # episode's (e.g. the fingers on the plug) would survive: a collision pass at the restored poses drops
+            # them (the robot is far from everything).
+            self.client.performCollisionDetection()
+        self.object.rearm()
+        self.object.mark_rest()
+
+    def _respawn(self, obj: SceneObject, rng: np.random.Generator) -> None:
+        """The last object out of the world, a new one spawned and settled while the robot waits parked, far away:
+        the settle is the same as in a world without the robot (the soft body touches nothing of it)."""
+        self.object.despawn()
+        self.robot.park()
+        if not self.physics.deformable:  # a rigid world's gravity is zero during episodes (_weights_as_forces)
+            self.client.setGravity(0.0, 0.0, self.physics.gravity_m_s2)
+        self._spawn(obj, rng)
+        self._weights = self._weights_as_forces()
+
+    def _spawn(self, obj: SceneObject, rng: np.random.Generator) -> None:
         self.object = obj
         obj.spawn(self.client, rng)
         self._settle()
-        self.robot = PandaDigit(self.client, self.robot_params, self.physics.time_step_s, self._kinematics)
-        self._kinematics = self.robot.kinematics
-        self._weights = self._weights_as_forces()
-        self.unstable_cause = ""
 
     def _settle(self) -> None:
-        """Let the object come to rest on its support before the robot arrives and the episode's clock starts."""
+        """Let the object come to rest on its support before the robot is placed and the episode's clock starts."""
         for _ in range(int(round(SETTLE_S / self.physics.time_step_s))):
             self._step_simulation()
         mark_rest = getattr(self.object, "mark_rest", None)
@@ -182,8 +231,8 @@ class Scene:
         if self._closed:
             return
         self._closed = True
-        if self._kinematics is not None:
-            self._kinematics.close()
+        if self.robot is not None:
+            self.robot.kinematics.close()
         try:
             self.client.disconnect()
         except Exception:  # noqa: BLE001 - already gone
