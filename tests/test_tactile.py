@@ -207,6 +207,42 @@ def test_signed_form_noise_add_is_the_saturated_sum_for_every_level_and_noise():
     assert np.array_equal(to_unsigned(to_signed(levels)), levels)
 
 
+def test_compiled_noise_add_is_the_saturated_sum_of_the_bank_window():
+    from vt_gym.tactile.noise_add import add_noise
+    from vt_gym.tactile.optics import to_signed
+
+    levels = np.repeat(np.arange(256, dtype=np.uint8), 255).reshape(256, 85, 3)
+    noise = np.tile(np.arange(-127, 128, dtype=np.int8), (256, 1)).reshape(256, 85, 3)
+    bank = np.zeros((256 + 5, 85 + 4, 3), np.int8)
+    bank[3:3 + 256, 2:2 + 85] = noise  # the window at offset (dy, dx) = (3, 2)
+    got = add_noise(to_signed(levels), bank, 3, 2)
+    assert got.dtype == np.uint8
+    assert np.array_equal(got, np.clip(levels.astype(int) + noise, 0, 255))
+
+
+def test_field_plane_pass_is_the_clipped_plane_minus_heights_inside_a_zero_ring():
+    from vt_gym.tactile.depth.field_kernels import plane_indentation
+
+    rng = np.random.default_rng(0)
+    heights = (rng.random((40, 50)) * 4e-3 - 2e-3).astype(np.float32)
+    x_m = np.linspace(-0.01, 0.01, 50).astype(np.float32)
+    y_m = np.linspace(-0.008, 0.008, 40).astype(np.float32)
+    e0, e1, e2, a_x, a_y = 1e-4, -2e-4, 5e-4, 0.03, -0.02
+    (ra, rb), (ca, cb), pad = (5, 33), (4, 47), 3
+    for top in (1.5e-3, math.inf):
+        work = np.full((46, 56), np.nan, np.float32)
+        plane_indentation(heights, x_m, y_m, (ra, rb), (ca, cb), (e0, e1, e2, a_x, a_y), top, work, pad)
+        x_term = (x_m[ca:cb] - np.float32(e0)) * np.float32(a_x) + np.float32(e2)
+        y_term = (y_m[ra:rb] - np.float32(e1)) * np.float32(a_y)
+        expected = np.clip(x_term[None, :] + y_term[:, None] - heights[ra:rb, ca:cb], 0.0, top)
+        ring = work[ra:rb + 2 * pad, ca:cb + 2 * pad]
+        assert np.array_equal(ring[pad:-pad, pad:-pad], expected)
+        inner = np.zeros(ring.shape, bool)
+        inner[pad:-pad, pad:-pad] = True
+        assert np.all(ring[~inner] == 0.0)
+        assert np.isnan(work[:ra]).all() and np.isnan(work[:, :ca]).all()  # nothing outside the block and ring
+
+
 def test_box_entry_heights_from_slab_planes_match_the_per_point_slab_test():
     # Height fields take a box's entry heights from its slab planes on the grid; the per-point test is the reference.
     rng = np.random.default_rng(4)

@@ -22,13 +22,13 @@ import cv2
 import numpy as np
 
 from vt_gym.tactile.config import DigitConfig, ImageGrid
+from vt_gym.tactile.noise_add import add_noise
 from vt_gym.tactile.noise_fill import fill_levels, level_tables
 from vt_gym.tactile.shading import compose, shade_samples
 
 # Frames are built in a signed form, int8 = uint8 level - 128 (the same bits with the top one flipped), so that adding
-# the signed noise is one saturating int8 add, clip(level + noise, 0, 255) in one SIMD pass: OpenCV has no saturating
-# uint8 + int8, and its float-converting addWeighted costs five times as much. A bank holds +-127 levels, over
-# 4 sigma up to config.NOISE_STD_MAX.
+# the signed noise is one saturating int8 add, clip(level + noise, 0, 255) in one SIMD pass (see ``noise_add``):
+# uint8 + int8 has no saturating instruction. A bank holds +-127 levels, over 4 sigma up to config.NOISE_STD_MAX.
 SIGNED_OFFSET = 128
 
 
@@ -211,5 +211,4 @@ class NoiseBank:
         dy, dx = divmod(rest, self.pad + 1)
         if self._stale[b]:
             self._fill(b)
-        bank = self._banks[b, dy:dy + self.height, dx:dx + self.width]
-        return to_unsigned(cv2.add(signed_image, bank))
+        return add_noise(signed_image, self._banks[b], dy, dx)

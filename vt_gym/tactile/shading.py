@@ -22,34 +22,59 @@ def shade_samples(depth: np.ndarray, i0: int, j0: int, neg_lx: np.ndarray, neg_l
     Gradient: 3x3 Sobel (border replicated) times ``sobel_x``/``sobel_y``; per LED l the Lambert term's change
     gain (max(n.l, 0) - n0.l) with n.l = (-h_x l_x - h_y l_y - l_z) / N; plus the brightness
     expm1(depth x ``bright_rate``) x bright_gain in every channel.
+
+    Row by row, each step a loop over slices indexed by the bare loop variable (an offset index keeps numba's
+    negative-index check in the loop, which stops LLVM from vectorising it); the arithmetic and its float32/float64
+    types are those of the per-sample formula.
     """
     h, w = depth.shape
     n_lights = lz.shape[0]
     out = np.empty((h, w, 3), np.float32)
+    gx = np.empty(w, np.float64)
+    gy = np.empty(w, np.float64)
+    inv_n = np.empty(w, np.float64)
+    acc = np.empty((3, w), np.float64)
+    # column neighbours (border replicated) of every sample column
+    jm = np.empty(w, np.int64)
+    jp = np.empty(w, np.int64)
+    for j in range(w):
+        jm[j] = max(j - 1, 0)
+        jp[j] = min(j + 1, w - 1)
     for i in range(h):
-        im, ip = max(i - 1, 0), min(i + 1, h - 1)
+        top, mid, bot = depth[max(i - 1, 0)], depth[i], depth[min(i + 1, h - 1)]
+        si = i0 + i
         for j in range(w):
-            jm, jp = max(j - 1, 0), min(j + 1, w - 1)
-            gx = ((depth[im, jp] - depth[im, jm]) + 2.0 * (depth[i, jp] - depth[i, jm])
-                  + (depth[ip, jp] - depth[ip, jm])) * sobel_x
-            gy = ((depth[ip, jm] - depth[im, jm]) + 2.0 * (depth[ip, j] - depth[im, j])
-                  + (depth[ip, jp] - depth[im, jp])) * sobel_y
-            inv_n = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
-            si, sj = i0 + i, j0 + j
-            bright = math.expm1(depth[i, j] * bright_rate) * bright_gain[si, sj]
-            r = bright * colors[n_lights, 0]
-            g = bright * colors[n_lights, 1]
-            b = bright * colors[n_lights, 2]
-            for li in range(n_lights):
-                l_z = lz[li, si, sj]
-                ndotl = (neg_lx[li, si, sj] * gx + neg_ly[li, si, sj] * gy - l_z) * inv_n
-                term = (max(ndotl, 0.0) + l_z) * gain[li, si, sj]
-                r += term * colors[li, 0]
-                g += term * colors[li, 1]
-                b += term * colors[li, 2]
-            out[i, j, 0] = r
-            out[i, j, 1] = g
-            out[i, j, 2] = b
+            a, b = jm[j], jp[j]
+            gx[j] = ((top[b] - top[a]) + 2.0 * (mid[b] - mid[a]) + (bot[b] - bot[a])) * sobel_x
+            gy[j] = ((bot[a] - top[a]) + 2.0 * (bot[j] - top[j]) + (bot[b] - top[b])) * sobel_y
+        for j in range(w):
+            inv_n[j] = 1.0 / math.sqrt(1.0 + gx[j] * gx[j] + gy[j] * gy[j])
+        bright_row = bright_gain[si, j0:j0 + w]
+        for j in range(w):
+            # expm1(0) x gain is 0 (expm1 is a library call per sample: most of the loop's cost)
+            bright = 0.0 if mid[j] == 0.0 else math.expm1(mid[j] * bright_rate) * bright_row[j]
+            acc[0, j] = bright * colors[n_lights, 0]
+            acc[1, j] = bright * colors[n_lights, 1]
+            acc[2, j] = bright * colors[n_lights, 2]
+        for li in range(n_lights):
+            lx_row = neg_lx[li, si, j0:j0 + w]
+            ly_row = neg_ly[li, si, j0:j0 + w]
+            lz_row = lz[li, si, j0:j0 + w]
+            gain_row = gain[li, si, j0:j0 + w]
+            cr, cg, cb = colors[li, 0], colors[li, 1], colors[li, 2]
+            r_row, g_row, b_row = acc[0], acc[1], acc[2]
+            for j in range(w):
+                l_z = lz_row[j]
+                ndotl = (lx_row[j] * gx[j] + ly_row[j] * gy[j] - l_z) * inv_n[j]
+                term = (max(ndotl, 0.0) + l_z) * gain_row[j]
+                r_row[j] += term * cr
+                g_row[j] += term * cg
+                b_row[j] += term * cb
+        o = out[i]
+        for j in range(w):
+            o[j, 0] = acc[0, j]
+            o[j, 1] = acc[1, j]
+            o[j, 2] = acc[2, j]
     return out
 
 
@@ -96,15 +121,45 @@ def compose(delta: np.ndarray, r0: int, c0: int, step_u: int, step_v: int, rows:
             m1 = min(m + 1, w - 1)
             for c in range(3):
                 across[k, 3 * q + c] = delta[k, m, c] + s * (delta[k, m1, c] - delta[k, m, c])
+    # A pixel whose four taps are all zero is rint(0) + background, which the copy already holds: per sample row
+    # the columns [first, last] holding a change, and per sample column m the pixel columns [q_from[m], q_to[m])
+    # whose taps reach it (taps are monotonic in the pixel column).
+    first = np.full(h, w, np.int64)
+    last = np.full(h, -1, np.int64)
+    for k in range(h):
+        src = delta[k]
+        for m in range(w):
+            if src[m, 0] != 0.0 or src[m, 1] != 0.0 or src[m, 2] != 0.0:
+                first[k] = min(first[k], m)
+                last[k] = m
+    n_cols = f - e
+    q_from = np.full(w + 1, n_cols, np.int64)  # first pixel column whose upper tap is >= m
+    q_to = np.zeros(w + 1, np.int64)  # one past the last pixel column whose lower tap is <= m
+    for q in range(n_cols - 1, -1, -1):
+        q_from[min(ci[q] + 1, w - 1)] = q
+    for m in range(w - 1, -1, -1):
+        q_from[m] = min(q_from[m], q_from[m + 1])
+    for q in range(n_cols):
+        q_to[ci[q]] = q + 1
+    for m in range(1, w):
+        q_to[m] = max(q_to[m], q_to[m - 1])
     flat_bg = background_signed.reshape(background_signed.shape[0], -1)
     flat_out = out.reshape(out.shape[0], -1)
     lo, hi = np.float32(-128.0), np.float32(127.0)
     for p in range(b - a):
         k, t = ri[p], np.float32(rw[p])
-        top, bottom = across[k], across[min(k + 1, h - 1)]
-        bg = flat_bg[a + p, 3 * e:3 * f]
-        dst = flat_out[a + p, 3 * e:3 * f]
-        for x in range(n):
+        k1 = min(k + 1, h - 1)
+        m_hi = max(last[k], last[k1])
+        if m_hi < 0:
+            continue
+        x0, x1 = 3 * q_from[min(first[k], first[k1])], 3 * q_to[m_hi]
+        if x1 <= x0:
+            continue
+        # slices indexed by the bare loop variable (an offset index keeps numba's negative-index check in the loop)
+        top, bottom = across[k, x0:x1], across[k1, x0:x1]
+        bg = flat_bg[a + p, 3 * e + x0:3 * e + x1]
+        dst = flat_out[a + p, 3 * e + x0:3 * e + x1]
+        for x in range(x1 - x0):
             # the background is a whole level: adding it before or after the rounding is the same sum
             v = np.rint(top[x] + t * (bottom[x] - top[x])) + np.float32(bg[x])
             dst[x] = np.int8(min(max(v, lo), hi))

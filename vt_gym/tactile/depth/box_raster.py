@@ -103,6 +103,21 @@ def lower_to_box_entry(half: np.ndarray, centre: np.ndarray, srot: np.ndarray, x
 
 
 @njit(cache=True, nogil=True)
+def lower_to_boxes_entry(halves: np.ndarray, centres: np.ndarray, srots: np.ndarray, windows: np.ndarray,
+                         xs: np.ndarray, ys: np.ndarray, z0: float, out: np.ndarray) -> None:
+    """``lower_to_box_entry`` of each box n on the grid points inside its window (x0, x1, y0, y1) = windows[n]
+    (xs[j] in [x0, x1], ys[i] in [y0, y1]): one call for a compound of many boxes instead of one per box."""
+    for n in range(halves.shape[0]):
+        j0 = np.searchsorted(xs, windows[n, 0])
+        j1 = np.searchsorted(xs, windows[n, 1], side="right")
+        i0 = np.searchsorted(ys, windows[n, 2])
+        i1 = np.searchsorted(ys, windows[n, 3], side="right")
+        if j1 <= j0 or i1 <= i0:
+            continue
+        lower_to_box_entry(halves[n], centres[n], srots[n], xs[j0:j1], ys[i0:i1], z0, out[i0:i1, j0:j1])
+
+
+@njit(cache=True, nogil=True)
 def place_boxes(origin: np.ndarray, rot: np.ndarray, com_pos: np.ndarray, com_rot: np.ndarray, pos: np.ndarray,
                 rots: np.ndarray, half: np.ndarray, lift_m: float) -> tuple[np.ndarray, ...]:
     """Boxes of one link (centres ``pos``, axes ``rots``, half sizes ``half`` in its inertial frame at world

@@ -25,10 +25,13 @@ Heights are stored clamped to [start of the rays inside the gel, ``margin_m`` ab
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
+
+from vt_gym.tactile.depth.field_kernels import plane_indentation
 
 # Stored window: the sensing area plus this border, so a link may slide this far before the field is rebuilt.
 # Rays cost more per point than the NumPy primitives, so ray fields store a wider border (fewer rebuilds).
@@ -125,13 +128,10 @@ class HeightField:
         # those may stand for a surface deeper still. Without floor-clamped heights the field allows any retreat.
         floor_clamped = floor_m is None or (self.heights.size > 0 and self._lowest <= floor_m + 1e-9)
         self._max_retreat_m = 0.8 * FIELD_MARGIN_M if floor_clamped else float("inf")
-        # The stored points' gel coordinates (float32 is exact to 1 nm here), and the GEMM operands of ``depth``
-        # whose constant column and row of ones are set once.
+        # The stored points' gel coordinates (float32 is exact to 1 nm here), for the plane of ``depth``.
         n_rows, n_cols = self.heights.shape if self.heights.size else (0, 0)
         self._x_m = (grid.x0_m + (self.f0 + np.arange(n_cols)) * grid.pitch_x_m).astype(np.float32)
         self._y_m = (grid.y0_m + (self.g0 + np.arange(n_rows)) * grid.pitch_y_m).astype(np.float32)
-        self._ones_y = np.ones((n_rows, 2), np.float32)  # column 1: the plane's row term
-        self._x_ones = np.ones((2, n_cols), np.float32)  # row 0: the plane's column term
         self.grid = grid
         self.rel_pos = np.array(rel_pos, dtype=float)
         self.rel_rot = np.array(rel_rot, dtype=float)
@@ -215,39 +215,41 @@ class HeightField:
         if rows is None or cols is None:
             return True, None
         (ra, rb), (ca, cb) = rows, cols
-        # The plane at the stored points is x_term[col] + y_term[row]: the product of (rows x 2) [1, y_term] and
-        # (2 x cols) [x_term; 1].
-        ones_y, x_ones = self._ones_y[ra:rb], self._x_ones[:, ca:cb]
-        np.multiply(self._y_m[ra:rb] - np.float32(e1), np.float32(a_y), out=ones_y[:, 1])
-        np.multiply(self._x_m[ca:cb] - np.float32(e0), np.float32(a_x), out=x_ones[0])
-        x_ones[0] += np.float32(e2)
+        # Destination sample (jj, ii) -> its metres -> old metres -> stored fine index (u, v):
+        # x = sx jj + x_c, y = sy ii + y_c; old = D_xy (x, y) + e; (u, v) = (old - grid origin) / pitch - field start.
+        centre = (s - 1) / 2.0
+        sx, sy = s * px, s * py
+        x_c, y_c = g.x0_m + (j0 * s + centre) * px, g.y0_m + (i0 * s + centre) * py
+        u = [d00 * sx / px, d01 * sy / px, (d00 * x_c + d01 * y_c + e0 - g.x0_m) / px - self.f0]
+        v = [d10 * sx / py, d11 * sy / py, (d10 * x_c + d11 * y_c + e1 - g.y0_m) / py - self.g0]
+        # Only the stored points the bilinear read reaches through the cell filter are formed and filtered: the
+        # samples' two taps each way (one more for the read's fixed-point rounding), plus the filter's reach.
+        reach = s // 2 + 2
+        last_j, last_i = j1 - j0 - 1, i1 - i0 - 1
+        us = [u[2], u[2] + u[0] * last_j, u[2] + u[1] * last_i, u[2] + u[0] * last_j + u[1] * last_i]
+        vs = [v[2], v[2] + v[0] * last_j, v[2] + v[1] * last_i, v[2] + v[0] * last_j + v[1] * last_i]
+        ca, cb = max(ca, math.floor(min(us)) - reach), min(cb, math.floor(max(us)) + 1 + reach)
+        ra, rb = max(ra, math.floor(min(vs)) - reach), min(rb, math.floor(max(vs)) + 1 + reach)
+        if cb <= ca or rb <= ra:
+            return True, None
         # The block sits in a reused buffer inside a zero ring `pad` wide: each sample is the mean over its cell of
         # fine points, so the indentation is box-filtered once (s x s points, the cell; a cell centred just outside
         # the block still averages the points inside it), then read at the samples' old positions (bilinear)
         # instead of moving every point.
         pad = self._ring_px
-        ring = self._work()[ra:rb + 2 * pad, ca:cb + 2 * pad]
-        stored = ring[pad:-pad, pad:-pad]
-        # plane - Z0 in one pass (GEMM with the stored heights as its added term).
-        cv2.gemm(ones_y, x_ones, 1.0, self.heights[ra:rb, ca:cb], -1.0, dst=stored)
         # (plane - Z0) / D_zz clipped to [0, T] is (plane - Z0) clipped to [0, T D_zz], divided by D_zz after the
-        # (linear) filter and warp: on the samples, 25 times fewer points. The upper bound rarely binds (a
-        # point pressed through the whole gel); then only the zero clip is needed, a cheaper pass.
+        # (linear) filter and warp: on the samples, 25 times fewer points. The plane at the stored points is
+        # x_term[col] + y_term[row]; one compiled pass writes the block and its ring (see field_kernels).
         top = self.thickness_m * d22
-        if plane_top - self._lowest > top:
-            np.clip(stored, 0.0, top, out=stored)
-        else:
-            cv2.threshold(stored, 0.0, 0.0, cv2.THRESH_TOZERO, dst=stored)
-        ring[:pad], ring[-pad:], ring[pad:-pad, :pad], ring[pad:-pad, -pad:] = 0.0, 0.0, 0.0, 0.0
+        work = self._work()
+        plane_indentation(self.heights, self._x_m, self._y_m, (ra, rb), (ca, cb), (e0, e1, e2, a_x, a_y),
+                          top if plane_top - self._lowest > top else math.inf, work, pad)
+        ring = work[ra:rb + 2 * pad, ca:cb + 2 * pad]
         cv2.blur(ring, (s, s), dst=ring, borderType=cv2.BORDER_CONSTANT)
         ra, ca = ra - pad, ca - pad
-        # Destination sample (jj, ii) -> its metres -> old metres -> index (u, v) in the computed block:
-        # x = sx jj + x_c, y = sy ii + y_c; old = D_xy (x, y) + e; (u, v) = (old - grid origin) / pitch - block start.
-        centre = (s - 1) / 2.0
-        sx, sy = s * px, s * py
-        x_c, y_c = g.x0_m + (j0 * s + centre) * px, g.y0_m + (i0 * s + centre) * py
-        u = [d00 * sx / px, d01 * sy / px, (d00 * x_c + d01 * y_c + e0 - g.x0_m) / px - (self.f0 + ca)]
-        v = [d10 * sx / py, d11 * sy / py, (d10 * x_c + d11 * y_c + e1 - g.y0_m) / py - (self.g0 + ra)]
+        # in the computed block (which starts at stored point (ra, ca))
+        u[2] = (d00 * x_c + d01 * y_c + e0 - g.x0_m) / px - (self.f0 + ca)
+        v[2] = (d10 * x_c + d11 * y_c + e1 - g.y0_m) / py - (self.g0 + ra)
         samples = cv2.warpAffine(ring, np.array([u, v]), (j1 - j0, i1 - i0),
                                  flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT,
                                  borderValue=0.0)

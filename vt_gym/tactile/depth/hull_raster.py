@@ -28,10 +28,12 @@ def _first_at_least(values: np.ndarray, x: float) -> int:
 
 @njit(cache=True, nogil=True)
 def raster_lower_faces(tri: np.ndarray, normal: np.ndarray, offset: np.ndarray, xs: np.ndarray, ys: np.ndarray,
-                       out: np.ndarray) -> None:
-    """Lower ``out[i, j]`` to the height where the vertical ray at (xs[j], ys[i]) enters one of the faces.
+                       out: np.ndarray, lift_m: float = 0.0) -> None:
+    """Lower ``out[i, j]`` to the height where the vertical ray at (xs[j], ys[i]) enters one of the faces, plus
+    ``lift_m`` (faces placed in a lowered frame).
 
-    tri (K, 3, 3), normal (K, 3), offset (K,): the faces' corners, normals (z < 0) and plane offsets n.p.
+    tri (K, 3, 3), normal (K, 3), offset (K,): the faces' corners, normals (z < 0) and plane offsets n.p. ``out``
+    may be float32: rounding is monotonic, so lowering it in place gives the rounded minimum over the faces.
     """
     tol = EDGE_TOLERANCE_M2
     pad = 1e-9
@@ -69,6 +71,6 @@ def raster_lower_faces(tri: np.ndarray, normal: np.ndarray, offset: np.ndarray, 
                 e1 = (cx - bx) * (py - by) - (cy - by) * (px - bx)
                 e2 = (ax - cx) * (py - cy) - (ay - cy) * (px - cx)
                 if (e0 >= -tol and e1 >= -tol and e2 >= -tol) or (e0 <= tol and e1 <= tol and e2 <= tol):
-                    z = (d - nx * px - ny * py) / nz
+                    z = (d - nx * px - ny * py) / nz + lift_m
                     if z < out[i, j]:
                         out[i, j] = z

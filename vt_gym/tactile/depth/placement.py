@@ -6,10 +6,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-from vt_gym.tactile.depth.box_raster import lower_to_box_entry, place_boxes
+from vt_gym.tactile.depth.box_raster import lower_to_boxes_entry, place_boxes
+from vt_gym.tactile.depth.hull_raster import raster_lower_faces
 from vt_gym.tactile.depth.hulls import hull_entry_height, lower_faces
 from vt_gym.tactile.depth.primitives import (
     BOX,
+    CAPSULE,
+    CYLINDER,
     HULL,
     KERNEL_KIND,
     Shape,
@@ -17,6 +20,8 @@ from vt_gym.tactile.depth.primitives import (
     entry_height,
 )
 from vt_gym.tactile.depth.sampling import GelSamples
+
+_BOXED = (BOX, CAPSULE, CYLINDER)  # kinds placed by the compiled box pass
 
 
 class PlacedShape(NamedTuple):
@@ -39,10 +44,10 @@ def place_shapes(
     """
     lift = np.array([0.0, 0.0, lift_m])
     placed = []
-    boxes = [s for s in shapes if s.kind == BOX]
-    if len(boxes) > 1:  # a compound of boxes (a ridged connector): all at once
-        placed += _place_boxes(origin, rot, com_pos, com_rot, boxes, lift_m)
-        shapes = [s for s in shapes if s.kind != BOX]
+    boxed = [s for s in shapes if s.kind in _BOXED]
+    if boxed:  # boxes, cylinders and capsules (their window is their bounding box's): all in one compiled pass
+        placed += _place_boxes(origin, rot, com_pos, com_rot, boxed, lift_m)
+        shapes = [s for s in shapes if s.kind not in _BOXED]
     for s in shapes:
         centre = rot.T @ (com_pos + com_rot @ s.pos - origin)
         srot = rot.T @ com_rot @ s.rot  # shape axes in the gel frame (columns)
@@ -61,8 +66,8 @@ def _place_boxes(
     origin: np.ndarray, rot: np.ndarray, com_pos: np.ndarray, com_rot: np.ndarray, boxes: list[Shape],
     lift_m: float,
 ) -> list[PlacedShape]:
-    """``place_shapes`` for boxes, all at once in one compiled pass (per-shape NumPy calls on 3-vectors cost ~30 us
-    each)."""
+    """``place_shapes`` for boxes, cylinders and capsules, all at once in one compiled pass (per-shape NumPy calls
+    on 3-vectors cost ~30 us each); their windows are those of ``below_plane_window``."""
     pos, rots, half = _box_stack(boxes)
     centres, srots, lo, hi, below = place_boxes(origin, rot, com_pos, com_rot, pos, rots, half, float(lift_m))
     return [PlacedShape(b, centres[n], srots[n], None, (lo[n], hi[n])) for n, b in enumerate(boxes) if below[n]]
@@ -78,8 +83,11 @@ def _box_stack(boxes: list[Shape]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     hit = _BOX_STACKS.get(key)
     if hit is not None:
         return hit[1]
+    # the box bounding each shape: a capsule's caps stick out of its cylinder by the radius
+    half = np.array([b.half for b in boxes], dtype=np.float64).reshape(-1, 3)
+    half[:, 2] += [b.radius if b.kind == CAPSULE else 0.0 for b in boxes]
     stack = (np.array([b.pos for b in boxes], dtype=np.float64), np.array([b.rot for b in boxes], dtype=np.float64),
-             np.array([b.half for b in boxes], dtype=np.float64))
+             half)
     if len(_BOX_STACKS) >= _BOX_STACKS_SIZE:
         _BOX_STACKS.pop(next(iter(_BOX_STACKS)))
     _BOX_STACKS[key] = (list(boxes), stack)  # holds the shapes: their ids stay theirs while cached
@@ -113,6 +121,11 @@ def shape_indentation(
     if grid:
         grid_x = np.ascontiguousarray(gx[0], dtype=np.float64)
         grid_y = np.ascontiguousarray(gy[:, 0], dtype=np.float64)
+    if grid:  # boxes: all in one compiled pass, in place
+        boxes = [p for p in placed if p.shape.kind == BOX]
+        if boxes:
+            lower_to_boxes_entry(*_box_arrays(boxes, pitch_x_m, pitch_y_m), grid_x, grid_y, samples.z_from_m, z)
+            placed = [p for p in placed if p.shape.kind != BOX]
     for s, centre, srot, faces, window in placed:
         (x0, y0), (x1, y1) = window
         x0, x1, y0, y1 = x0 - pitch_x_m, x1 + pitch_x_m, y0 - pitch_y_m, y1 + pitch_y_m
@@ -128,8 +141,9 @@ def shape_indentation(
             if sub.size == 0:
                 continue
             sx, sy = gx[sub], gy[sub]
-        if grid and s.kind == BOX:  # compiled, in place
-            lower_to_box_entry(s.half, centre, srot, grid_x[j0:j1], grid_y[i0:i1], samples.z_from_m, z[i0:i1, j0:j1])
+        if grid and faces is not None:  # compiled, in place
+            raster_lower_faces(faces[0], faces[1], faces[2], grid_x[j0:j1], grid_y[i0:i1], z[i0:i1, j0:j1],
+                               hull_lift_m)
             continue
         if faces is not None:
             height = hull_entry_height(faces, sx, sy, samples.bin_m) + hull_lift_m
@@ -141,6 +155,16 @@ def shape_indentation(
         else:  # an index array selects a copy
             z[sub] = np.minimum(z[sub], height)
     return z if raw else np.clip(-z, 0.0, samples.config.gel_thickness_m)
+
+
+def _box_arrays(boxes: list[PlacedShape], pitch_x_m: float, pitch_y_m: float) -> tuple[np.ndarray, ...]:
+    """Half sizes, centres, axes and windows (x0, x1, y0, y1) widened by a pitch of placed boxes, stacked."""
+    halves = np.array([p.shape.half for p in boxes], dtype=np.float64)
+    centres = np.array([p.centre for p in boxes], dtype=np.float64)
+    srots = np.array([p.axes for p in boxes], dtype=np.float64)
+    windows = np.array([(p.window[0][0] - pitch_x_m, p.window[1][0] + pitch_x_m, p.window[0][1] - pitch_y_m,
+                         p.window[1][1] + pitch_y_m) for p in boxes], dtype=np.float64)
+    return halves, centres, srots, windows
 
 
 def kernel_shapes(placed: list[PlacedShape], pitch_x_m: float, pitch_y_m: float) -> tuple[np.ndarray, ...]:

@@ -51,9 +51,11 @@ class SoftBodySource:
         if not verts:
             return None
         nodes = np.asarray(verts, dtype=float)
-        nodes = nodes[np.all(np.isfinite(nodes), axis=1)]
-        if len(nodes) == 0:
-            return None
+        finite = np.isfinite(nodes)
+        if not finite.all():
+            nodes = nodes[finite.all(axis=1)]
+            if len(nodes) == 0:
+                return None
         if info.splat_radius_m <= 0.0:
             info.splat_radius_m = cfg.soft_splat_radius_m or 0.6 * _median_spacing(nodes)
         if info.hertz is None:
@@ -65,13 +67,15 @@ class SoftBodySource:
         sel &= (local[:, 2] < info.margin_m) & (local[:, 2] > samples.z_from_m - info.margin_m)
         pts = local[sel]
         compliance, gel_share, radius = info.hertz
+        xy, forces = self._contacts_on_gel(origin, rot)
+        if len(pts) == 0 and forces.size == 0:
+            return None  # near the gel (the broadphase found it) but no node past the margin and no contact
         # A node pressed past the margin by p stands for the fruit's surface cut by the gel: the circle a sphere of
         # the fruit's radius leaves at depth p, sqrt(2 R p), never wider than the node footprint.
         pressed = info.margin_m - pts[:, 2]
         centres = [pts[:, :2]]
         heights = [np.minimum(pressed * info.scale, cfg.gel_thickness_m)]
         radii = [np.minimum(rs, np.sqrt(2.0 * radius * pressed))]
-        xy, forces = self._contacts_on_gel(origin, rot)
         if forces.size:
             a = (0.75 * forces * radius * compliance) ** (1.0 / 3.0)
             centres.append(xy)
