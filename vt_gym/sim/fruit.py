@@ -44,7 +44,7 @@ Known limits, measured (two 18 x 24 mm box fingers, 50 g multibodies on force-li
   without contact and 0.13 ms with two one-link box fingers instead of the 9-joint arm (the deformable solver
   builds multibody contact Jacobians for every soft contact and solver iteration); at 12 steps per 1/60 s control
   step that alone is 10 ms, which bounds the detach tasks' real-time factor at ~1.7 in a firm grip whatever the
-  Python side costs. The per-step Python here is about 0.11 ms CPU (mesh read, stability check, stem force).
+  Python side costs. The per-step work here (stability check, stem force and relaxation) runs as compiled passes.
 * stem tension while sliding: above ~1.5 N (white grape parameters) or ~1.3 N (black) a marginal grip blew up, so
   detach forces are at the low end of the literature's 1-4 N.
 * the tomato mesh has 24 mm between surface nodes: a finger closing 15-30 degrees off the mesh's x/y axes can press
@@ -71,10 +71,12 @@ import functools
 import hashlib
 import math
 import tempfile
+import threading
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
@@ -196,10 +198,11 @@ class _AnchorReaction:
     the fruit pulls them with, minus their own weight. The stress is Bullet's stable Neo-Hookean first Piola-Kirchhoff
     stress P = mu' (1 - 1 / (I_C + 1)) F + (lambda' (J - 1) - 3/4 mu') cof(F), with the same mu', lambda'.
 
-    Evaluated every physics step, so it is written for few NumPy calls on (3, n) coordinate planes rather than with
-    batched 3x3 linear algebra (whose per-call overhead dominated at 48 tetrahedra): the elastic force of tetrahedron
-    t on its nodes is the columns of H = -V P Dm^-T, and only their sum over the anchored nodes is needed, which is
-    -V P (Dm^-T w) with w the anchored-node weights of the columns; g = V Dm^-T w is constant (rest shape).
+    Evaluated every physics step, so it is one compiled pass (``_anchor_force``): the elastic force of tetrahedron t
+    on its nodes is the columns of H = -V P Dm^-T, and only their sum over the anchored nodes is needed, which is
+    -V P (Dm^-T w) with w the anchored-node weights of the columns; g = V Dm^-T w is constant (rest shape). The pass
+    keeps the operation order of the NumPy formulation it replaced (including NumPy's pairwise sum over the
+    tetrahedra), so its results are bit-identical to it.
     """
 
     def __init__(self, rest_nodes_m: np.ndarray, tets: np.ndarray, anchored: np.ndarray, mu: float, lam: float,
@@ -207,39 +210,182 @@ class _AnchorReaction:
         mask = np.zeros(len(rest_nodes_m), dtype=bool)
         mask[anchored] = True
         t = tets[mask[tets].any(axis=1)]
-        self._idx = tuple(np.ascontiguousarray(t[:, k]) for k in range(4))
+        self.tets = np.ascontiguousarray(t, dtype=np.int64)
         dm = np.stack([rest_nodes_m[t[:, k]] - rest_nodes_m[t[:, 0]] for k in (1, 2, 3)], axis=2)
         dm_inv = np.linalg.inv(dm)
         volume = np.abs(np.linalg.det(dm)) / 6.0
         weight = mask[t].astype(float)
         w = weight[:, 1:] - weight[:, :1]  # node k's force is column k of H (k = 1..3), node 0's minus their sum
-        self._g = (volume[:, None] * np.einsum("nji,nj->ni", dm_inv, w)).T.copy()  # (3, n)
-        self._dm_inv = np.transpose(dm_inv, (1, 2, 0)).copy()  # (3, 3, n): F's column k = sum_r e_r dm_inv[r, k]
-        self._mu, self._lam = mu, lam
-        self._anchored_mass_kg = node_mass_kg * len(anchored)
+        self.g = (volume[:, None] * np.einsum("nji,nj->ni", dm_inv, w)).T.copy()  # (3, n)
+        self.dm_inv = np.transpose(dm_inv, (1, 2, 0)).copy()  # (3, 3, n): F's column k = sum_r e_r dm_inv[r, k]
+        self.mu, self.lam = float(mu), float(lam)
+        self.anchored_mass_kg = float(node_mass_kg * len(anchored))
 
     def __call__(self, nodes_m: np.ndarray, gravity_m_s2: np.ndarray) -> np.ndarray:
-        x = nodes_m.T
-        i0, i1, i2, i3 = self._idx
-        x0 = x[:, i0]
-        e1, e2, e3 = x[:, i1] - x0, x[:, i2] - x0, x[:, i3] - x0
-        d = self._dm_inv
-        f0 = e1 * d[0, 0] + e2 * d[1, 0] + e3 * d[2, 0]
-        f1 = e1 * d[0, 1] + e2 * d[1, 1] + e3 * d[2, 1]
-        f2 = e1 * d[0, 2] + e2 * d[1, 2] + e3 * d[2, 2]
-        c12, c20, c01 = _cross(f1, f2), _cross(f2, f0), _cross(f0, f1)  # the columns of cof(F)
-        j = (f0 * c12).sum(axis=0)
-        i_c = (f0 * f0 + f1 * f1 + f2 * f2).sum(axis=0)
-        c1 = self._mu * (1.0 - 1.0 / (i_c + 1.0))
-        c2 = self._lam * (j - 1.0) - 0.75 * self._mu
-        g0, g1, g2 = self._g
-        pg = c1 * (f0 * g0 + f1 * g1 + f2 * g2) + c2 * (c12 * g0 + c20 * g1 + c01 * g2)  # P g per tetrahedron
-        return pg.sum(axis=1) - self._anchored_mass_kg * gravity_m_s2
+        """Force (N, world frame) the anchors exert on the fruit whose nodes are ``nodes_m`` (N, 3)."""
+        pull = np.empty(3)
+        _anchor_force(nodes_m, self.tets, self.dm_inv, self.g, self.mu, self.lam, self.anchored_mass_kg,
+                      gravity_m_s2, pull)
+        return pull
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross products of (3, n) column vectors (np.cross costs several times more at this size)."""
-    return np.array((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]))
+# Codes of _stability's verdict (0: stable), and what ``status().unstable_cause`` says for each.
+_UNSTABLE_CAUSES = (
+    "",
+    "non-finite node positions",
+    f"the mesh reached more than {_UNSTABLE_DISTANCE_M} m from its rest centre",
+    f"bounding box grew more than {_UNSTABLE_BOX_GROWTH}x",
+    "an inverted tetrahedron",
+)
+
+
+@numba.njit(cache=True, nogil=True)
+def _pairwise_sum(a: np.ndarray) -> float:
+    """NumPy's summation order for a contiguous row (8 accumulators, halves above 128), so sums match it bit for bit."""
+    n = a.size
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[i]
+        return res
+    if n > 128:
+        half = n // 2
+        half -= half % 8
+        return _pairwise_sum(a[:half]) + _pairwise_sum(a[half:])
+    r0, r1, r2, r3, r4, r5, r6, r7 = a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7]
+    i = 8
+    whole = n - n % 8
+    while i < whole:
+        r0 += a[i]
+        r1 += a[i + 1]
+        r2 += a[i + 2]
+        r3 += a[i + 3]
+        r4 += a[i + 4]
+        r5 += a[i + 5]
+        r6 += a[i + 6]
+        r7 += a[i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[i]
+        i += 1
+    return res
+
+
+@numba.njit(cache=True, nogil=True)
+def _anchor_force(nodes: np.ndarray, tets: np.ndarray, dm_inv: np.ndarray, g: np.ndarray, mu: float, lam: float,
+                  anchored_mass_kg: float, gravity: np.ndarray, out: np.ndarray) -> None:
+    """_AnchorReaction's force into ``out`` (3,): the arithmetic of its NumPy form, operation for operation."""
+    n = tets.shape[0]
+    pg = np.empty((3, n))
+    e1 = np.empty(3)
+    e2 = np.empty(3)
+    e3 = np.empty(3)
+    f0 = np.empty(3)
+    f1 = np.empty(3)
+    f2 = np.empty(3)
+    for t in range(n):
+        i0, i1, i2, i3 = tets[t, 0], tets[t, 1], tets[t, 2], tets[t, 3]
+        for r in range(3):
+            x0 = nodes[i0, r]
+            e1[r] = nodes[i1, r] - x0
+            e2[r] = nodes[i2, r] - x0
+            e3[r] = nodes[i3, r] - x0
+        for r in range(3):
+            f0[r] = e1[r] * dm_inv[0, 0, t] + e2[r] * dm_inv[1, 0, t] + e3[r] * dm_inv[2, 0, t]
+            f1[r] = e1[r] * dm_inv[0, 1, t] + e2[r] * dm_inv[1, 1, t] + e3[r] * dm_inv[2, 1, t]
+            f2[r] = e1[r] * dm_inv[0, 2, t] + e2[r] * dm_inv[1, 2, t] + e3[r] * dm_inv[2, 2, t]
+        # the columns of cof(F)
+        c12x, c12y, c12z = f1[1] * f2[2] - f1[2] * f2[1], f1[2] * f2[0] - f1[0] * f2[2], f1[0] * f2[1] - f1[1] * f2[0]
+        c20x, c20y, c20z = f2[1] * f0[2] - f2[2] * f0[1], f2[2] * f0[0] - f2[0] * f0[2], f2[0] * f0[1] - f2[1] * f0[0]
+        c01x, c01y, c01z = f0[1] * f1[2] - f0[2] * f1[1], f0[2] * f1[0] - f0[0] * f1[2], f0[0] * f1[1] - f0[1] * f1[0]
+        j = f0[0] * c12x + f0[1] * c12y + f0[2] * c12z
+        i_c = ((f0[0] * f0[0] + f1[0] * f1[0] + f2[0] * f2[0]) + (f0[1] * f0[1] + f1[1] * f1[1] + f2[1] * f2[1])
+               + (f0[2] * f0[2] + f1[2] * f1[2] + f2[2] * f2[2]))
+        c1 = mu * (1.0 - 1.0 / (i_c + 1.0))
+        c2 = lam * (j - 1.0) - 0.75 * mu
+        g0, g1, g2 = g[0, t], g[1, t], g[2, t]
+        pg[0, t] = c1 * (f0[0] * g0 + f1[0] * g1 + f2[0] * g2) + c2 * (c12x * g0 + c20x * g1 + c01x * g2)
+        pg[1, t] = c1 * (f0[1] * g0 + f1[1] * g1 + f2[1] * g2) + c2 * (c12y * g0 + c20y * g1 + c01y * g2)
+        pg[2, t] = c1 * (f0[2] * g0 + f1[2] * g1 + f2[2] * g2) + c2 * (c12z * g0 + c20z * g1 + c01z * g2)
+    for r in range(3):
+        out[r] = _pairwise_sum(pg[r]) - anchored_mass_kg * gravity[r]
+
+
+@numba.njit(cache=True, nogil=True)
+def _stability(nodes: np.ndarray, tets: np.ndarray, rest_centre: np.ndarray, distance_limit_sq: float,
+               span_limit_sq: float) -> int:
+    """_UNSTABLE_CAUSES index of the mesh's state: non-finite, runaway (bounding box's far corner), grown, inverted."""
+    far_sq = 0.0
+    span_sq = 0.0
+    finite = True
+    for r in range(3):
+        hi = nodes[0, r]
+        lo = hi
+        for i in range(nodes.shape[0]):
+            v = nodes[i, r]
+            if v != v:
+                finite = False
+            hi = max(hi, v)
+            lo = min(lo, v)
+        far = max(hi - rest_centre[r], rest_centre[r] - lo)
+        far_sq += far * far
+        span_sq += (hi - lo) * (hi - lo)
+    if not finite or not math.isfinite(far_sq + span_sq):
+        return 1
+    if far_sq > distance_limit_sq:
+        return 2
+    if span_sq > span_limit_sq:
+        return 3
+    for t in range(tets.shape[0]):
+        i0, i1, i2, i3 = tets[t, 0], tets[t, 1], tets[t, 2], tets[t, 3]
+        a0, a1, a2 = nodes[i1, 0] - nodes[i0, 0], nodes[i1, 1] - nodes[i0, 1], nodes[i1, 2] - nodes[i0, 2]
+        b0, b1, b2 = nodes[i2, 0] - nodes[i0, 0], nodes[i2, 1] - nodes[i0, 1], nodes[i2, 2] - nodes[i0, 2]
+        c0, c1, c2 = nodes[i3, 0] - nodes[i0, 0], nodes[i3, 1] - nodes[i0, 1], nodes[i3, 2] - nodes[i0, 2]
+        det = a0 * (b1 * c2 - b2 * c1) + a1 * (b2 * c0 - b0 * c2) + a2 * (b0 * c1 - b1 * c0)
+        if det <= 0.0:
+            return 4
+    return 0
+
+
+@numba.njit(cache=True, nogil=True)
+def _relax_stem(nodes: np.ndarray, tets: np.ndarray, dm_inv: np.ndarray, g: np.ndarray, mu: float, lam: float,
+                anchored_mass_kg: float, gravity: np.ndarray, stem_stiffness_n_m: float, gain: float,
+                offset: np.ndarray, anchored: np.ndarray, anchor_rest: np.ndarray) -> None:
+    """One step of the kinematic pedicel: ``offset`` (3,) relaxes towards the spring's balance, the anchors follow."""
+    force = np.empty(3)
+    _anchor_force(nodes, tets, dm_inv, g, mu, lam, anchored_mass_kg, gravity, force)
+    for r in range(3):
+        target = -force[r] / stem_stiffness_n_m
+        offset[r] = offset[r] + gain * (target - offset[r])
+    for k in range(anchored.size):
+        for r in range(3):
+            nodes[anchored[k], r] = anchor_rest[k, r] + offset[r]
+
+
+@numba.njit(cache=True, nogil=True)
+def _centre(nodes: np.ndarray, inv_n: float, out: np.ndarray) -> None:
+    """Mean of the nodes into ``out`` (3,), summed row after row as NumPy's ``sum(axis=0)`` does."""
+    for r in range(3):
+        out[r] = nodes[0, r]
+    for i in range(1, nodes.shape[0]):
+        for r in range(3):
+            out[r] += nodes[i, r]
+    for r in range(3):
+        out[r] *= inv_n
+
+
+_THREAD_STATE = threading.local()
+
+
+def _vertex_rows(n_nodes: int) -> list[list[float]]:
+    """The thread's reusable vertex lists for resetMeshData, one per mesh size (see SoftFruit._move_stem)."""
+    pools = getattr(_THREAD_STATE, "vertex_rows", None)
+    if pools is None:
+        pools = _THREAD_STATE.vertex_rows = {}
+    if n_nodes not in pools:
+        pools[n_nodes] = [[0.0, 0.0, 0.0] for _ in range(n_nodes)]
+    return pools[n_nodes]
 
 
 _SCALED_MESH_DIR: Path | None = None
@@ -345,6 +491,8 @@ class SoftFruit:
         self._closing_axis = np.array([0.0, 1.0, 0.0])
         self._closing_axis_in = self._closing_axis.copy()
         self._closing_axis_obj: object = None
+        self._fingers_obj: object = None
+        self._gel_span: tuple[float, ...] | None = None
         self._rest_extent_m = 2.0 * self.semi_axes_m[1]  # until spawn measures the mesh
         self._nodes_m: np.ndarray | None = None
         self._anchor_ids: list[int] = []
@@ -397,8 +545,9 @@ class SoftFruit:
         self._rest_centre_m = nodes.mean(axis=0)
         self._settled_centre_m = self._rest_centre_m.copy()
         self._rest_box_diag_m = float(np.linalg.norm(nodes.max(axis=0) - nodes.min(axis=0)))
-        self._tets = mesh.tets
-        self._tet_flat = np.ascontiguousarray(mesh.tets.T.ravel())  # node indices of all 1st, 2nd, 3rd, 4th corners
+        self._tets = np.ascontiguousarray(mesh.tets, dtype=np.int64)
+        self._distance_limit_sq = _UNSTABLE_DISTANCE_M**2
+        self._span_limit_sq = (_UNSTABLE_BOX_GROWTH * self._rest_box_diag_m) ** 2
         # Anchored: the stem node (furthest along the stem direction, the mesh's pole for an axis-aligned stem) and the
         # centre node, standing for the pedicel's brush / the fruit's vascular core running into the fruit. One node
         # alone is a ball joint: the fruit tipped over on it within seconds (6 mm in 6 s).
@@ -406,7 +555,7 @@ class SoftFruit:
         stem_nodes = np.nonzero(reach >= reach.max() - 1e-9)[0]
         centre_node = int(np.argmin(np.linalg.norm(nodes - self._rest_centre_m, axis=1)))
         anchored = np.unique(np.append(stem_nodes, centre_node))
-        self._anchored = anchored
+        self._anchored = np.ascontiguousarray(anchored, dtype=np.int64)
         self._anchor_ids = [int(client.createSoftBodyAnchor(self.body_id, int(i), -1, -1)) for i in anchored]
         self._reaction = _AnchorReaction(nodes, mesh.tets, anchored, mu, lam, self.mass_kg / len(nodes))
         self._anchor_rest_m = nodes[anchored].copy()
@@ -420,11 +569,16 @@ class SoftFruit:
                                   params["gravityAccelerationZ"]])
         g_norm = float(np.linalg.norm(self._gravity))
         self._down = self._gravity / g_norm if g_norm > 0 else self.stem_direction.copy()
+        self._down_xyz = tuple(self._down.tolist())
+        self._stem_direction_xyz = tuple(float(v) for v in self.stem_direction)
+        self._settled_centre_xyz = tuple(self._settled_centre_m.tolist())
+        self._centre_m = np.empty(3)
         self._rest_extent_m = self.rest_diameter_along(self._closing_axis)
         self._lateral_limit_sq = max(self.semi_axes_m) ** 2
         self._add_markers(client, nodes[stem_nodes].mean(axis=0))
         self._nodes_m = nodes
         self._inv_n_nodes = 1.0 / len(nodes)
+        self._vertex_rows = _vertex_rows(len(nodes))
 
     def _add_markers(self, client: BulletClient, stem_point_m: np.ndarray) -> None:
         """Static, collision-free pedicel and branch bodies: the scene a camera (or a person) sees."""
@@ -477,6 +631,7 @@ class SoftFruit:
             if self._check_stable(nodes):
                 self._nodes_m = nodes
                 self._settled_centre_m = nodes.mean(axis=0)
+                self._settled_centre_xyz = tuple(self._settled_centre_m.tolist())
 
     # ----------------------------------------------------------------------------------------------- accessors
     def grasped_body(self) -> int:
@@ -516,28 +671,30 @@ class SoftFruit:
     def on_physics_step(self, grip: GripState, dt: float) -> None:
         """Read the mesh and update stem load, detachment, compression, damage, held/carried/dropped, stability.
 
-        Every physics step, all checks: about 110 us CPU with the 27-node mesh (getMeshData 7 us, the stability check
-        18 us, the stem force and resetMeshData 65 us while attached), against about 800 us for Bullet's step of the
-        fruit pressed between the Panda's gels.
+        Every physics step, all checks (the break tests need their per-step peaks): the mesh work is compiled passes
+        (stability, stem relaxation, centre) and the grip geometry, which changes once per control step, is
+        prepared when a new grip arrives.
         """
         if self._client is None or self.unstable:
             return
         nodes = self._read_nodes()
-        if not self._check_stable(nodes):
-            return
+        if nodes.shape != self._rest_nodes_m.shape:
+            return self._mark_unstable(1)
+        code = _stability(nodes, self._tets, self._rest_centre_m, self._distance_limit_sq, self._span_limit_sq)
+        if code:
+            return self._mark_unstable(code)
         self._nodes_m = nodes
-        # The env hands over a new axis array once per control step; the same object is taken as unchanged (an
-        # array mutated in place would not be seen).
-        if grip.closing_axis is not self._closing_axis_obj:
-            self._closing_axis_obj = grip.closing_axis
-            axis = np.asarray(grip.closing_axis, dtype=float)
-            norm = math.sqrt(float(axis @ axis))
-            if norm > 1e-9 and not np.array_equal(axis, self._closing_axis_in):
-                self._closing_axis_in = axis.copy()
-                self._closing_axis = axis / norm
-                self._rest_extent_m = self.rest_diameter_along(self._closing_axis)
-        forces = np.asarray(grip.normal_forces_n, dtype=float)
-        self.squeeze_force_n = float(forces.sum()) / forces.size if forces.size else 0.0
+        if grip.closing_axis is not self._closing_axis_obj or grip.finger_positions is not self._fingers_obj:
+            self._take_grip_geometry(grip)
+        forces = grip.normal_forces_n
+        if type(forces) is np.ndarray and forces.shape == (2,) and forces.dtype == np.float64:
+            left_n, right_n = forces.tolist()
+            self.squeeze_force_n = ((0.0 + left_n) + right_n) / 2  # NumPy's order for sum()
+            both_press = left_n > _HELD_FORCE_N and right_n > _HELD_FORCE_N  # False with a NaN, as min() is
+        else:
+            forces = np.asarray(forces, dtype=float)
+            self.squeeze_force_n = float(forces.sum()) / forces.size if forces.size else 0.0
+            both_press = forces.size == 2 and float(forces.min()) > _HELD_FORCE_N
         self.peak_squeeze_force_n = max(self.peak_squeeze_force_n, self.squeeze_force_n)
 
         if not self.detached:
@@ -561,15 +718,40 @@ class SoftFruit:
             self.damaged = True
             self.damage_cause = f"bruise: compression strain {strain:.3f} > limit {self.bruise_strain:.3f}"
 
-        centre = nodes.sum(axis=0) * self._inv_n_nodes
-        self.held = self._between_fingers(centre, grip) and (
-            (forces.size == 2 and float(forces.min()) > _HELD_FORCE_N) or strain > _HELD_STRAIN)
+        centre = self._centre_m
+        _centre(nodes, self._inv_n_nodes, centre)
+        self.held = self._between_fingers(centre) and (both_press or strain > _HELD_STRAIN)
         if self.detached:
-            offset = centre - self._settled_centre_m
-            if self.held and math.sqrt(float(offset @ offset)) >= self.success_distance_m:
+            cx, cy, cz = centre.tolist()
+            sx, sy, sz = self._settled_centre_xyz
+            ox, oy, oz = cx - sx, cy - sy, cz - sz
+            if self.held and math.sqrt(ox * ox + oy * oy + oz * oz) >= self.success_distance_m:
                 self.carried = True
-            if not self.held and float(offset @ self._down) > self.drop_distance_m:
+            dx, dy, dz = self._down_xyz
+            if not self.held and ox * dx + oy * dy + oz * dz > self.drop_distance_m:
                 self.dropped = True
+
+    def _take_grip_geometry(self, grip: GripState) -> None:
+        """The closing axis and the gels' span of a new grip (the env hands over new arrays once per control step).
+
+        The same objects are taken as unchanged: an array mutated in place would not be seen.
+        """
+        if grip.closing_axis is not self._closing_axis_obj:
+            self._closing_axis_obj = grip.closing_axis
+            axis = np.asarray(grip.closing_axis, dtype=float)
+            norm = math.sqrt(float(axis @ axis))
+            if norm > 1e-9 and not np.array_equal(axis, self._closing_axis_in):
+                self._closing_axis_in = axis.copy()
+                self._closing_axis = axis / norm
+                self._rest_extent_m = self.rest_diameter_along(self._closing_axis)
+        self._fingers_obj = grip.finger_positions
+        self._gel_span = None
+        gels = np.asarray(grip.finger_positions, dtype=float)
+        if gels.shape == (2, 3):
+            span = gels[1] - gels[0]
+            length = math.sqrt(float(span @ span))
+            if length >= 1e-9:
+                self._gel_span = (*gels[0].tolist(), *span.tolist(), length)
 
     def _move_stem(self, nodes: np.ndarray) -> None:
         """Pedicel compliance: relax the anchored nodes towards where the stem spring balances the fruit's pull.
@@ -578,58 +760,47 @@ class SoftFruit:
         stem carries is that of the spring, k * offset, along the stem (> 0: it pulls the fruit back).
         """
         assert self._client is not None
-        pull_on_stem = -self._reaction(nodes, self._gravity)
-        target = pull_on_stem / self.stem_stiffness_n_m
-        self._stem_offset_m = self._stem_offset_m + self._stem_gain * (target - self._stem_offset_m)
-        nodes[self._anchored] = self._anchor_rest_m + self._stem_offset_m
-        self._reset_mesh(vertices=nodes.tolist())
-        self.stem_tension_n = -self.stem_stiffness_n_m * float(self._stem_offset_m @ self.stem_direction)
+        r = self._reaction
+        offset = self._stem_offset_m
+        _relax_stem(nodes, r.tets, r.dm_inv, r.g, r.mu, r.lam, r.anchored_mass_kg, self._gravity,
+                    self.stem_stiffness_n_m, self._stem_gain, offset, self._anchored, self._anchor_rest_m)
+        # PyBullet 3.2.7's resetMeshData keeps two references to the vertex sequence and to each of its rows
+        # (a fresh nodes.tolist() leaked about 4.4 kB per call): the same lists, refilled, leak nothing.
+        # Filled right before the call (the lists are shared by every fruit of this thread with as many nodes).
+        rows = self._vertex_rows
+        for row, xyz in zip(rows, nodes.tolist()):
+            row[:] = xyz
+        self._reset_mesh(vertices=rows)
+        ox, oy, oz = offset.tolist()
+        sx, sy, sz = self._stem_direction_xyz
+        self.stem_tension_n = -self.stem_stiffness_n_m * (ox * sx + oy * sy + oz * sz)
         self.peak_stem_tension_n = max(self.peak_stem_tension_n, self.stem_tension_n)
 
-    def _between_fingers(self, centre: np.ndarray, grip: GripState) -> bool:
+    def _between_fingers(self, centre: np.ndarray) -> bool:
         """Fruit centre between the two gel centres along the closing axis, and not beside them."""
-        gels = np.asarray(grip.finger_positions, dtype=float)
-        if gels.shape != (2, 3):
+        if self._gel_span is None:
             return False
-        span = gels[1] - gels[0]
-        length = math.sqrt(float(span @ span))
-        if length < 1e-9:
-            return False
-        rel = centre - gels[0]
-        s = float(rel @ span) / length
-        lateral_sq = float(rel @ rel) - s * s
+        gx, gy, gz, ax, ay, az, length = self._gel_span
+        cx, cy, cz = centre.tolist()
+        rx, ry, rz = cx - gx, cy - gy, cz - gz
+        s = (rx * ax + ry * ay + rz * az) / length
+        lateral_sq = (rx * rx + ry * ry + rz * rz) - s * s
         return 0.0 < s < length and lateral_sq < self._lateral_limit_sq
 
     def _check_stable(self, nodes: np.ndarray) -> bool:
-        """NaN, runaway or inverted mesh -> unstable (latched). The distance test uses the bounding box's far corner.
-
-        Runs every physics step, so it is a handful of NumPy calls (a NaN or inf propagates into the box sums).
-        """
-        cause = ""
-        hi, lo = nodes.max(axis=0), nodes.min(axis=0)
-        far = np.maximum(hi - self._rest_centre_m, self._rest_centre_m - lo)
-        span = hi - lo
-        far_sq, span_sq = float(far @ far), float(span @ span)
-        if nodes.shape != self._rest_nodes_m.shape or not math.isfinite(far_sq + span_sq):
-            cause = "non-finite node positions"
-        elif far_sq > _UNSTABLE_DISTANCE_M**2:
-            cause = f"the mesh reached more than {_UNSTABLE_DISTANCE_M} m from its rest centre"
-        elif span_sq > (_UNSTABLE_BOX_GROWTH * self._rest_box_diag_m) ** 2:
-            cause = f"bounding box grew more than {_UNSTABLE_BOX_GROWTH}x"
+        """NaN, runaway or inverted mesh -> unstable (latched). The distance test uses the bounding box's far corner."""
+        if nodes.shape != self._rest_nodes_m.shape:
+            code = 1
         else:
-            n = len(self._tets)
-            x = nodes.T.take(self._tet_flat, axis=1)  # (3, 4 n): corners 0, 1, 2, 3 of every tetrahedron
-            x0 = x[:, :n]
-            a, b, c = x[:, n:2 * n] - x0, x[:, 2 * n:3 * n] - x0, x[:, 3 * n:] - x0
-            det = (a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2])
-                   + a[2] * (b[0] * c[1] - b[1] * c[0]))
-            if float(det.min()) <= 0.0:
-                cause = "an inverted tetrahedron"
-        if cause:
-            self.unstable = True
-            self.unstable_cause = cause
+            code = _stability(nodes, self._tets, self._rest_centre_m, self._distance_limit_sq, self._span_limit_sq)
+        if code:
+            self._mark_unstable(code)
             return False
         return True
+
+    def _mark_unstable(self, code: int) -> None:
+        self.unstable = True
+        self.unstable_cause = _UNSTABLE_CAUSES[code]
 
     def status(self) -> ObjectStatus:
         """Events and measurements for the task's success test and the env's info."""
