@@ -47,7 +47,8 @@ def test_baseline_succeeds_without_damage(env_id):
     # (it stops the gripper there) and every slip it detected was followed by one tightening.
     (subtask,) = info["subtasks"]
     assert subtask["outcome"] == "success"
-    assert subtask["grip_width_m"] == pytest.approx(policy.touch_width_m, abs=1e-9)
+    # The controller reads the width from the float32 observation, the task from the scene: equal in float32.
+    assert np.float32(subtask["grip_width_m"]) == np.float32(policy.touch_width_m)
     assert subtask["tightenings"] == policy.slip_count
 
 
