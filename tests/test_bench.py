@@ -78,3 +78,14 @@ def test_vector_bench_steps_parallel_envs_and_compares_with_one():
     assert "| vt_gym/LiftGlass-v0 | off | 2 |" in format_vector_bench([row])
     with pytest.raises(ValueError, match="n_envs must be at least 2"):
         bench_vector("vt_gym/LiftGlass-v0", n_envs=1)
+
+
+def test_cli_bench_runs_the_baseline_only_where_it_can_see(capsys):
+    from vt_gym.cli import main
+
+    args = ["bench", "env", "--tasks", "vt_gym/LiftGlass-v0", "--seconds", "0.2", "--tactile", "both"]
+    assert main([*args, "--policy", "explore", "baseline"]) == 0
+    out = capsys.readouterr().out
+    assert "| off | explore |" in out and "| on | baseline |" in out and "| off | baseline |" not in out
+    with pytest.raises(SystemExit, match="--policy baseline needs --tactile on"):
+        main([*args[:-1], "off", "--policy", "explore", "baseline"])

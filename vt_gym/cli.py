@@ -23,7 +23,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         policies = ("explore", "baseline") if args.policy == ["auto"] else tuple(dict.fromkeys(args.policy))
         if "auto" in policies:
             raise SystemExit("vt-gym: error: --policy auto cannot be combined with named policies")
-        if "baseline" in policies and False in settings and args.policy != ["auto"]:
+        if "baseline" in policies and True not in settings or policies == ("baseline",) and False in settings:
             raise SystemExit("vt-gym: error: --policy baseline needs --tactile on: the paper's controller detects "
                              "touch and slip in the DIGIT images")
         rows = []
@@ -31,7 +31,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             for policy in policies:
                 for tactile in settings:
                     if policy == "baseline" and not tactile:
-                        continue  # (auto) the baseline needs the images
+                        continue  # the baseline needs the images; the other policies run without them too
                     rows.append(bench_env_repeated(env_id, tactile=tactile, seconds=args.seconds,
                                                    repeat=args.repeat, policy=policy))
                     print(f"  {env_id} tactile={'on' if tactile else 'off'} policy={policy}: "
