@@ -1,4 +1,4 @@
-"""Touch and slip detection of Welle, Lippi et al. (paper Sec. III-A), pure NumPy.
+"""Touch and slip detection of Welle, Lippi et al. (paper Sec. III-A): NumPy, and one compiled pass per frame.
 
 Per sensor and per frame ``I_t`` (HxWx3, values in [0, 1]) against a reference ``R``:
 
