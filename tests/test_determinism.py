@@ -84,11 +84,20 @@ def _copy(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {k: np.array(v, copy=True) for k, v in obs.items()}
 
 
-def _episode(env: gym.Env, n_steps: int) -> list[Step]:
-    rollout = _Rollout(env, SEED)
+def _episode(env: gym.Env, n_steps: int, seed: int = SEED) -> list[Step]:
+    rollout = _Rollout(env, seed)
     for _ in range(n_steps):
         rollout.step()
     return rollout.steps
+
+
+def _fresh_env_episode(env_id: str, n_steps: int) -> list[Step]:
+    """The reference: the first episode of an env made for it (and closed after)."""
+    env = _make(env_id)
+    try:
+        return _episode(env, n_steps)
+    finally:
+        env.close()
 
 
 def _numeric_leaves(value: Any, path: str) -> Iterator[tuple[str, Any]]:
@@ -129,11 +138,7 @@ def _assert_touched(steps: list[Step], env_id: str) -> None:
 @pytest.mark.parametrize("env_id", vt_gym.ENV_IDS)
 def test_two_envs_one_after_the_other_give_the_same_episode(env_id: str) -> None:
     n = _n_steps(env_id)
-    first = _make(env_id)
-    try:
-        reference = _episode(first, n)
-    finally:
-        first.close()
+    reference = _fresh_env_episode(env_id, n)
     _assert_touched(reference, env_id)
     second = _make(env_id)
     try:
@@ -187,19 +192,13 @@ def test_a_reused_env_repeats_a_fresh_envs_episode(env_id: str) -> None:
     """Episodes with other seeds first (one crushing the object, one grasping it), then SEED: the episode of a fresh
     env's first reset, bit for bit."""
     n = _n_steps(env_id)
-    fresh = _make(env_id)
-    try:
-        reference = _episode(fresh, n)
-    finally:
-        fresh.close()
+    reference = _fresh_env_episode(env_id, n)
     reused = _make(env_id)
     try:
         squeezed = _squeeze_until_damaged(reused, SEED + 1, 2 * n if n > BUNCH_STEPS else n)
         if env_id == "vt_gym/LiftGlass-v0":
             assert squeezed["damaged"], "the glass should have been crushed: the test covers an episode ended early"
-        rollout = _Rollout(reused, SEED + 2)
-        for _ in range(n):
-            rollout.step()
+        _episode(reused, n, SEED + 2)
         _assert_same_episode(reference, _episode(reused, n), f"{env_id}: reused env")
     finally:
         reused.close()

@@ -249,10 +249,9 @@ class ChangeDetector:
                 f"frame has shape {arr.shape}, expected {self._ref.shape} (the reference)"
             )
         # C_t needs Dtilde_{t-1}, which the pass then replaces by Dtilde_t.
-        if not arr.flags.c_contiguous:
-            arr = np.ascontiguousarray(arr)
         if arr.dtype == np.uint8:
-            count = _update_binary_images(arr, _UINT8_TO_UNIT, self._ref, self._sum_threshold, self._prev)
+            frame = np.ascontiguousarray(arr)
+            count = _update_binary_images(frame, _UINT8_TO_UNIT, self._ref, self._sum_threshold, self._prev)
         elif np.issubdtype(arr.dtype, np.floating):
             _check_float_range(arr, "frame")
             frame = np.ascontiguousarray(arr, dtype=np.float32)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from vt_gym.policies.explore import GRIPPER_ACTION, MOTION_SCALE
+from vt_gym.policies.explore import RandomExploration
 
 
 @dataclass
@@ -32,23 +32,21 @@ class VectorBenchRow:
         return self.steps_per_s / self.single_steps_per_s
 
 
-def _actions(rng: np.random.Generator, n: int) -> np.ndarray:
-    motion = rng.uniform(-MOTION_SCALE, MOTION_SCALE, size=(n, 3))
-    return np.concatenate([motion, np.full((n, 1), GRIPPER_ACTION)], axis=1).astype(np.float32)
-
-
 def _steps_per_s(env: gym.Env, n: int, steps: int, seed: int) -> float:
-    rng = np.random.default_rng(seed)
+    """Env steps per second of ``env`` (one env, or a vector of ``n``) driven by one exploring policy per env."""
+    policies = [RandomExploration(seed=seed + i) for i in range(n)]
+
+    def actions() -> np.ndarray:
+        batch = [p.predict(None)[0] for p in policies]
+        return np.stack(batch) if n > 1 else batch[0]
+
     env.reset(seed=seed)
-    env.step(_actions(rng, n) if n > 1 else _actions(rng, 1)[0])  # warm up (first frames, caches)
+    env.step(actions())  # warm up (first frames, caches)
     t = time.perf_counter()
     for _ in range(steps):
-        if n > 1:
-            env.step(_actions(rng, n))
-        else:
-            _, _, terminated, truncated, _ = env.step(_actions(rng, 1)[0])
-            if terminated or truncated:
-                env.reset()
+        _, _, terminated, truncated, _ = env.step(actions())
+        if n == 1 and (terminated or truncated):  # a vector env resets its envs itself
+            env.reset()
     return n * steps / (time.perf_counter() - t)
 
 

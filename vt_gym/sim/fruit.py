@@ -678,11 +678,8 @@ class SoftFruit:
         if self._client is None or self.unstable:
             return
         nodes = self._read_nodes()
-        if nodes.shape != self._rest_nodes_m.shape:
-            return self._mark_unstable(1)
-        code = _stability(nodes, self._tets, self._rest_centre_m, self._distance_limit_sq, self._span_limit_sq)
-        if code:
-            return self._mark_unstable(code)
+        if not self._check_stable(nodes):
+            return
         self._nodes_m = nodes
         if grip.closing_axis is not self._closing_axis_obj or grip.finger_positions is not self._fingers_obj:
             self._take_grip_geometry(grip)

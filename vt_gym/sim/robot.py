@@ -129,13 +129,11 @@ class PandaDigit:
     """The robot in one client, loaded once per env. Call ``reset`` at each episode start (``park`` while a new object
     settles).
 
-    ``kinematics``: an existing kinematic twin of the same arm to share; None builds one. ``visuals``: load the arm's
-    visual meshes, for a world that is drawn (a camera, ``render``); without them the load takes a tenth of the time
-    (the first load in a process about 40 instead of 490 ms) and the physics is the same.
+    ``visuals``: load the arm's visual meshes, for a world that is drawn (a camera, ``render``); without them the
+    load takes a tenth of the time and the physics is the same.
     """
 
-    def __init__(self, client: BulletClient, params: RobotParams, time_step_s: float,
-                 kinematics: ArmKinematics | None = None, visuals: bool = True) -> None:
+    def __init__(self, client: BulletClient, params: RobotParams, time_step_s: float, visuals: bool = True) -> None:
         self.client = client
         self.params = params
         self.time_step_s = time_step_s
@@ -178,7 +176,7 @@ class PandaDigit:
             link: i for i, pair in enumerate(zip(self.pad_links, self.housing_links)) for link in pair
         }
         self._configure_collisions_and_contacts()
-        self.kinematics = kinematics or ArmKinematics(
+        self.kinematics = ArmKinematics(
             _assembled_urdf(visuals=False), params.base_position_m, self.arm_joints,
             len(self.arm_joints) + len(self.finger_joints), self.ee_link,
         )

@@ -78,7 +78,7 @@ class Scene:
         self._spawn(obj, rng)
         self.robot = PandaDigit(self.client, self.robot_params, self.physics.time_step_s, visuals=self.robot_visuals)
         self._weights = self._weights_as_forces()
-        if getattr(obj, "restorable", False):
+        if obj.restorable:
             self._settled_state = self._save_state()
             self._flush_contacts = not self.client.getContactPoints()
 
@@ -113,9 +113,7 @@ class Scene:
         """Let the object come to rest on its support before the robot is placed and the episode's clock starts."""
         for _ in range(int(round(SETTLE_S / self.physics.time_step_s))):
             self._step_simulation()
-        mark_rest = getattr(self.object, "mark_rest", None)
-        if mark_rest is not None:
-            mark_rest()
+        self.object.mark_rest()
 
     def _weights_as_forces(self) -> LinkForces | None:
         """In a rigid world: zero gravity, the objects' weights as forces, no compensation needed for the robot.
