@@ -108,8 +108,15 @@ class TactileManipulationEnv(gym.Env):
         return obs, self._info(status, scene.instability(status), events, overridden=False)
 
     def _make_sensors(self) -> list:
+        """The episode's two DIGITs, each with a new noise seed: the last episode's restarted while the robot they
+        are mounted on persists (vt_gym.sim.scene), built otherwise."""
         w, h = self.tactile_size
         seeds = [int(self.np_random.integers(0, 2**63 - 1)) for _ in self.scene.gel_links()]
+        robot = self.scene.robot.body_id
+        if self.sensors and all(s.client is self.scene.client and s.body == robot for s in self.sensors):
+            for sensor, seed in zip(self.sensors, seeds):
+                sensor.restart(seed, same_bodies=self.scene.restored)
+            return self.sensors
         return self.scene.make_tactile_sensors(w, h, seeds, self._tactile_config)
 
     def step(self, action):

@@ -45,6 +45,7 @@ class Scene:
         self._restore_state = bound(self.client, "restoreState")
         self._settled_state: int | None = None  # saveState of the settled world, for an object that is restorable
         self._flush_contacts = False
+        self.restored = False
         self._hooks: list[SubstepHook] = []
         self.robot: PandaDigit | None = None
         self.object: SceneObject | None = None
@@ -64,7 +65,9 @@ class Scene:
         """
         self._hooks = []
         self.unstable_cause = ""
-        if self._settled_state is not None:
+        # Whether this episode's world is the last one's restored: the same bodies under the same ids.
+        self.restored = self._settled_state is not None
+        if self.restored:
             self._restore()
         elif self.robot is None:
             self._build(make_object(), rng)

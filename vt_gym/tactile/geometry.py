@@ -93,6 +93,10 @@ class GelGeometry:
         self._catalog.clear()
         self._cache.clear()
 
+    def forget_poses(self) -> None:
+        """Forget what depends on where bodies were (height fields, last imprints), keep what they are made of."""
+        self._cache.clear()
+
     def compute(self) -> ContactPatch | None:
         """Indentation patch of everything touching the gel now, or None when nothing indents it."""
         self._rays.count = 0

@@ -147,6 +147,24 @@ class DigitSensor:
         """Draw the noise from this seed or generator from now on (e.g. the env's ``np_random``)."""
         self.noise.reseed(_as_generator(seed_or_generator))
 
+    def restart(self, seed: int | np.random.Generator | None, *, same_bodies: bool = False) -> None:
+        """Start a new episode as a sensor built now with this seed would: noise from ``seed``, no pose cached.
+
+        An env keeps its two sensors across resets (the robot persists) instead of building them again: validating
+        the config and assembling the geometry cost about 1 ms per sensor. Height fields and last imprints are
+        dropped, since they depend on the poses they were measured at and a fresh sensor's frames must be
+        reproduced exactly. ``same_bodies``: the world holds the same bodies as before (a restored snapshot), so
+        what was read of their shapes still holds and is kept.
+        """
+        self.reseed(seed)
+        if same_bodies:
+            self.geometry.forget_poses()
+        else:
+            self.clear_cache()
+        self.last_contact = False
+        self.last_frame = None
+        self._last_clean = None
+
     def pixel_of(self, x_m: float, y_m: float) -> tuple[float, float]:
         """Image (column, row) of the gel-frame point (x_m, y_m)."""
         u = (x_m / self.config.sensing_width_m + 0.5) * self.width - 0.5
