@@ -73,9 +73,14 @@ def test_detector_bench_times_real_updates(capsys):
 def test_vector_bench_steps_parallel_envs_and_compares_with_one():
     from vt_gym.bench.vector_bench import bench_vector, format_vector_bench
 
-    row = bench_vector("vt_gym/LiftGlass-v0", n_envs=2, steps=30, tactile=False)
-    assert row.n_envs == 2 and row.steps_per_s > 0.0 and row.single_steps_per_s > 0.0
-    assert "| vt_gym/LiftGlass-v0 | off | 2 |" in format_vector_bench([row])
+    rows = bench_vector("vt_gym/LiftGlass-v0", n_envs=2, steps=30, tactile=True, tactile_size=(64, 48))
+    assert [row.kind for row in rows] == ["AsyncVectorEnv", "SubprocVecEnv", "HybridVecEnv"]
+    for row in rows:
+        assert row.n_envs == 2 and row.steps_per_s > 0.0 and row.single_steps_per_s > 0.0
+    table = format_vector_bench(rows)
+    assert "| vt_gym/LiftGlass-v0 | 64x48 | HybridVecEnv | 2 |" in table
+    with pytest.raises(ValueError, match="kinds must be among"):
+        bench_vector("vt_gym/LiftGlass-v0", kinds=("ThreadVecEnv",))
     with pytest.raises(ValueError, match="n_envs must be at least 2"):
         bench_vector("vt_gym/LiftGlass-v0", n_envs=1)
 

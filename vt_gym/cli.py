@@ -42,8 +42,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from vt_gym.bench.vector_bench import bench_vector, format_vector_bench
 
         settings = (False, True) if args.tactile == "both" else (args.tactile == "on",)
-        rows = [bench_vector(env_id, n_envs=args.envs, tactile=tactile)
-                for env_id in (args.tasks or ["vt_gym/LiftGlass-v0"]) for tactile in settings]
+        rows = [row for env_id in (args.tasks or ["vt_gym/LiftGlass-v0"]) for tactile in settings
+                for row in bench_vector(env_id, n_envs=args.envs, tactile=tactile, kinds=tuple(args.vector_envs),
+                                        tactile_size=args.tactile_size or (320, 240))]
         print(format_vector_bench(rows))
     elif args.what == "detector":
         from vt_gym.bench.detector_bench import bench_detector, format_detector_bench
@@ -210,6 +211,11 @@ def build_parser() -> argparse.ArgumentParser:
                        help="env bench: who drives the episodes (one or more); auto = the exploring policy with the "
                             "DIGITs on and off and the paper's baseline with them on (it needs their images)")
     bench.add_argument("--envs", type=_positive_int, default=2, help="vector bench: envs in parallel (>= 2)")
+    kinds = ["AsyncVectorEnv", "SubprocVecEnv", "HybridVecEnv"]  # vt_gym.bench.vector_bench.VECTOR_KINDS
+    bench.add_argument("--vector-envs", nargs="+", choices=kinds, default=kinds,
+                       help="vector bench: which vector envs to compare with one env")
+    bench.add_argument("--tactile-size", type=_tactile_size, metavar="WxH",
+                       help="vector bench: DIGIT image size (default 320x240; training's default is 64x48)")
     bench.set_defaults(func=_cmd_bench)
 
     ev = sub.add_parser("evaluate",

@@ -181,9 +181,13 @@ def _checked_algo_kwargs(algo: str, kwargs: dict[str, Any]) -> dict[str, Any]:
 
 
 def _vec_env(env_id: str, kwargs: Mapping[str, Any], n_envs: int, seed: int, monitor_dir: Path):
-    """DummyVecEnv for one env (no process overhead), SubprocVecEnv ('spawn': fresh PyBullet per worker) else."""
+    """DummyVecEnv for one env (no process overhead), HybridVecEnv else: env 0 here, the others in pinned workers
+    ('spawn': fresh PyBullet per worker) that pass observations in shared memory (vt_gym.evaluation.hybrid_vec_env:
+    SubprocVecEnv's two envs ran no faster than one on 2 cores)."""
     from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from vt_gym.evaluation.hybrid_vec_env import HybridVecEnv
 
     monitor_dir.mkdir(parents=True, exist_ok=True)  # one folder per (re)start: Monitor overwrites its csv
     return make_vec_env(
@@ -191,7 +195,7 @@ def _vec_env(env_id: str, kwargs: Mapping[str, Any], n_envs: int, seed: int, mon
         n_envs=n_envs,
         seed=seed,
         monitor_dir=str(monitor_dir),
-        vec_env_cls=DummyVecEnv if n_envs == 1 else SubprocVecEnv,
+        vec_env_cls=DummyVecEnv if n_envs == 1 else HybridVecEnv,
         vec_env_kwargs=None if n_envs == 1 else {"start_method": "spawn"},
     )
 
