@@ -42,8 +42,9 @@ class TactileManipulationEnv(gym.Env):
     Action ``Box(-1, 1, (4,))``: end-effector displacement (x, y, z) in units of ``max_ee_step_m`` and change of
     the gripper width target in units of ``max_width_step_m`` (negative closes), per control step.
     Observation (flat Dict): ``tactile_left``/``tactile_right`` uint8 HxWx3, ``gripper_width`` (measured gel-to-gel
-    distance, m), ``gripper_width_target`` (m), ``ee_position`` (m, world), ``ee_force`` (N, contact force the
-    fingers feel, the simulated counterpart of the Franka's end-effector force estimate).
+    distance, m), ``gripper_width_target`` (m), ``ee_position`` (m, world), ``ee_force`` (N, the external
+    force the hand's Cartesian impedance holds against, the simulated counterpart of the Franka's end-effector force
+    estimate).
     ``grasp_sampler`` (PickGrapeFromBunch-v0 only): any :class:`vt_gym.grasping.GraspSampler` instead of the spec's.
     """
 
@@ -201,6 +202,7 @@ class TactileManipulationEnv(gym.Env):
             "squeeze_force_n": status.squeeze_force_n,
             "peak_squeeze_force_n": status.peak_squeeze_force_n,
             "ee_force_norm_n": float(np.linalg.norm(scene.ee_force_n)),
+            "arm_joint_positions_rad": scene.robot.arm_joint_positions_rad,
             "damaged": bool(status.damaged),
             "damage_cause": status.damage_cause,
             "dropped": bool(status.dropped),

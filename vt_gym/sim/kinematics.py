@@ -14,6 +14,7 @@ link pose is exact forward kinematics (PyBullet offers forward kinematics only o
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -43,14 +44,17 @@ EXACT_STEP_TRAVEL_M = 0.002
 class ArmKinematics:
     """Forward kinematics and Jacobian of the arm at any joint positions, and the Newton step that uses them."""
 
-    def __init__(self, urdf: Path, base_position_m: tuple[float, float, float], arm_joints: list[int],
-                 n_dofs: int, ee_link: int) -> None:
+    def __init__(self, urdf: Path, base_position_m: tuple[float, float, float], arm_joint_names: Sequence[str],
+                 ee_link_name: str) -> None:
         with quiet_c_stdout():
             self._client = BulletClient(connection_mode=pybullet.DIRECT)
-        self._body = self._client.loadURDF(str(urdf), basePosition=base_position_m, useFixedBase=True)
-        self.arm_joints = list(arm_joints)
-        self.ee_link = ee_link
-        self._zeros = [0.0] * n_dofs
+        self._body = body = self._client.loadURDF(str(urdf), basePosition=base_position_m, useFixedBase=True)
+        infos = [self._client.getJointInfo(body, j) for j in range(self._client.getNumJoints(body))]
+        joints = {info[1].decode(): info[0] for info in infos}
+        links = {info[12].decode(): info[0] for info in infos}
+        self.arm_joints = [joints[n] for n in arm_joint_names]
+        self.ee_link = links[ee_link_name]
+        self._zeros = [0.0] * sum(1 for info in infos if info[2] != pybullet.JOINT_FIXED)
         self._reset_joints = bound(self._client, "resetJointStatesMultiDof")
         self._link_state = bound(self._client, "getLinkState")
         self._jacobian = bound(self._client, "calculateJacobian")
@@ -87,6 +91,24 @@ class ArmKinematics:
         self._travel_m = 0.0
         return q_next
 
+    def pybullet_ik(self, position_m: np.ndarray, orientation: tuple[float, ...], rest_pose: tuple[float, ...],
+                    rounds: int = 20) -> np.ndarray:
+        """PyBullet's IK from ``rest_pose``, repeated ``rounds`` times from its own last answer: its pull towards the
+        rest pose picks the arm's posture (elbow up, wrist as at the pre-grasp poses), which ``reach`` makes exact.
+        Joint limits are only hints to it."""
+        self._reset_joints(self._body, self.arm_joints, [[v] for v in rest_pose])
+        q = list(rest_pose)
+        for _ in range(rounds):
+            q = list(self._client.calculateInverseKinematics(
+                self._body, self.ee_link, [float(v) for v in position_m], list(orientation),
+                lowerLimits=[-2.9, -1.76, -2.9, -3.07, -2.9, -0.02, -2.9],
+                upperLimits=[2.9, 1.76, 2.9, -0.07, 2.9, 3.75, 2.9],
+                jointRanges=[5.8, 3.5, 5.8, 3.0, 5.8, 3.8, 5.8],
+                restPoses=list(rest_pose), maxNumIterations=20, residualThreshold=1e-5,
+            )[:7])
+            self._reset_joints(self._body, self.arm_joints, [[v] for v in q])
+        return np.array(q)
+
     def pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World position and quaternion (x, y, z, w) of the end-effector link at arm joint positions ``q``."""
         self._reset_joints(self._body, self.arm_joints, [[v] for v in q.tolist()])
@@ -114,7 +136,7 @@ class ArmKinematics:
         residual_m = residual_rad = math.inf
         for _ in range(iterations):
             pos, quat = self.pose(q)
-            error = np.array([*(np.asarray(position_m) - pos), *_rotation_error(orientation, quat.tolist())])
+            error = np.array([*(np.asarray(position_m) - pos), *rotation_error(orientation, quat.tolist())])
             residual_m = math.sqrt(error[0] ** 2 + error[1] ** 2 + error[2] ** 2)
             residual_rad = math.sqrt(error[3] ** 2 + error[4] ** 2 + error[5] ** 2)
             if residual_m < TOLERANCE_M and residual_rad < TOLERANCE_RAD:
@@ -160,7 +182,7 @@ def clip_to_limits(q: np.ndarray) -> np.ndarray:
     return np.minimum(np.maximum(q, PANDA_Q_LOW), PANDA_Q_HIGH)
 
 
-def _rotation_error(target: tuple[float, ...], current: list[float]) -> tuple[float, float, float]:
+def rotation_error(target: tuple[float, ...], current: list[float]) -> tuple[float, float, float]:
     """Rotation vector (rad, world frame) turning quaternion ``current`` into ``target`` (both x, y, z, w).
 
     Plain floats: this runs every control step.

@@ -1,46 +1,53 @@
-"""The Franka Panda with a DIGIT on each finger: loading, Cartesian and gripper control, measurements.
+"""The Franka Panda with a DIGIT on each finger: a compliant hand on a kinematic arm, the gripper, measurements.
 
-The arm comes from pybullet_data's panda.urdf (its meshes are read from there at run time); its two stock fingers
-are replaced by the DIGIT fingers of ``urdf/digit_fingers.urdf.xml``. The gripper is driven like the Franka hand: a
-width target approached at a bounded speed, pressing with a force that grows with the remaining width error
-(``finger_drive_stiffness_n_m``, the series compliance of drive and sensor mount) up to ``max_finger_force_n``.
-The gel pads give under load through their contact stiffness, so the measured width keeps shrinking while the
-gripper tightens on a rigid object.
+The physical robot is the hand: panda_hand as the base of a free multibody with the two DIGIT fingers of
+``urdf/digit_fingers.urdf.xml`` on their prismatic joints (vt_gym.sim.panda_urdf). A Cartesian impedance
+(vt_gym.sim.impedance) pulls its TCP to the commanded pose every physics step, as the Franka's Cartesian impedance
+controller pulls its end-effector, saturated by the Panda's joint torque limits; the hand's weight is compensated as
+the Franka compensates its payload. The arm is kinematic (vt_gym.sim.arm): joint positions from IK on the commanded
+pose within the joint limits, drawn, never in the contact solve. So the hand gives way to what it touches (it
+centres on an off-centre object as the real, impedance-controlled robot does) and Bullet's contact solve sees a
+3-link body instead of the 9-joint arm.
+
+The gripper is driven like the Franka hand: a width target approached at a bounded speed, pressing with a force that
+grows with the remaining width error (``finger_drive_stiffness_n_m``, the series compliance of drive and sensor
+mount) up to ``max_finger_force_n``. The gel pads give under load through their contact stiffness, so the measured
+width keeps shrinking while the gripper tightens on a rigid object.
 """
 
 from __future__ import annotations
 
-import hashlib
-import re
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pybullet
-import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
-from vt_gym.assets import asset_path
 from vt_gym.params import Params, number, vector
+from vt_gym.sim.arm import ARM_JOINTS, REST_POSE, KinematicArm
 from vt_gym.sim.client import bound
 from vt_gym.sim.gravity import LinkForces, weighted_links
-from vt_gym.sim.kinematics import ArmKinematics
+from vt_gym.sim.impedance import CartesianImpedance
+from vt_gym.sim.kinematics import rotation_error
+from vt_gym.sim.panda_urdf import FINGER_JOINTS, HAND_ROTATIONAL_INERTIA_KG_M2, TCP_OFFSET_M, assembled_urdf
 
-ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
-FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
+__all__ = ["ARM_JOINTS", "DOWNWARD_ORIENTATION", "FINGER_JOINTS", "MAX_WIDTH_M", "PandaDigit", "REST_POSE",
+           "RobotParams", "RobotReading"]
+
 SIDES = ("left", "right")
-# Gripper pointing straight down: hand +z along world -z (rotation of pi about world x).
 # Torsional friction of the gel's contact patch, (2/3) a per unit of the object's friction coefficient for a patch of
 # radius a ~ 7.5 mm; PyBullet multiplies it with the object's spinning friction, which objects set to their own
 # lateral friction coefficient, giving mu * 0.005 m: the grasp resists pivoting as a finite soft patch does.
 GEL_SPINNING_FRICTION_M = 0.005
+# Gripper pointing straight down: hand +z along world -z (rotation of pi about world x).
 DOWNWARD_ORIENTATION = (1.0, 0.0, 0.0, 0.0)
-# Joint configuration close to the pre-grasp poses; seeds IK and its null space (panda-gym uses a similar one).
-REST_POSE = (0.0, 0.35, 0.0, -2.2, 0.0, 2.55, 0.785)
 MAX_WIDTH_M = 0.08  # Franka Hand stroke, 80 mm (datasheet)
 FINGER_CENTRING_N_M = 200.0  # weak coupling of the two finger positions: 0.2 N per mm of asymmetry
+# A commanded pose counts as reached when the arm's IK puts the TCP this close to it (a control step's differential
+# IK leaves a few um, an exact Newton step 1e-8 m); farther means out of reach or past a joint limit.
+REACH_TOLERANCE_M = 1e-3
+REACH_TOLERANCE_RAD = 0.01
 
 
 @dataclass(frozen=True)
@@ -60,6 +67,12 @@ class RobotParams(Params):
     max_finger_force_n: 70 N, the Franka Hand's continuous grasping force (datasheet).
     max_gripper_speed_m_s: 0.05 m/s width change, the Franka Hand's maximum speed (datasheet 50 mm/s).
     max_ee_speed_m_s: Cartesian speed limit of the end-effector target; 0.1 m/s keeps IK tracking smooth.
+    cartesian_stiffness_n_m: translational stiffness of the hand's Cartesian impedance, 3000 N/m, the stiffest the
+        Franka's Cartesian impedance takes (libfranka ``setCartesianImpedance``: 10-3000 N/m; its examples' default
+        behaviour uses 3000): the hand gives 0.33 mm per newton, 2.3 mm under the rough connector's 7 N.
+    rotational_stiffness_nm_rad: rotational stiffness, 300 Nm/rad, likewise the Franka's maximum (1-300 Nm/rad).
+        The damping of both is critical, D = 2 sqrt(K m) (libfranka's cartesian_impedance_control example); the
+        values keep the explicit spring-damper stable at the physics step (vt_gym.sim.impedance).
     base_position_m: where the arm stands (world, m); the task objects sit around the origin.
 
     Ranges: stiffness, damping and friction are non-negative (a stiffness of zero grips nothing); the force and speed
@@ -75,38 +88,8 @@ class RobotParams(Params):
     max_gripper_speed_m_s: float = number(0.05, 0.0, 0.5, low_open=True)
     max_ee_speed_m_s: float = number(0.1, 0.0, 1.7, low_open=True)
     base_position_m: tuple[float, float, float] = vector((-0.55, 0.0, 0.0), 3, -1.5, 1.5)
-
-
-def _assembled_urdf(visuals: bool = True) -> Path:
-    """Write (once per content) the Panda URDF with DIGIT fingers into the temp dir and return its path.
-
-    ``visuals=False`` drops every ``<visual>``: the kinematic twin is never drawn, and the arm's visual meshes are
-    nine tenths of a load (about 110 of 140 ms); the frames, masses and collision shapes stay the same.
-    """
-    panda_dir = Path(pybullet_data.getDataPath()) / "franka_panda"
-    text = (panda_dir / "panda.urdf").read_text()
-    for name in ("panda_leftfinger", "panda_rightfinger", "panda_grasptarget"):
-        text = re.sub(rf'<link name="{name}">.*?</link>', "", text, flags=re.S)
-    for name in (*FINGER_JOINTS, "panda_grasptarget_hand"):
-        text = re.sub(rf'<joint name="{name}".*?</joint>', "", text, flags=re.S)
-    text = text.replace("package://meshes/", f"{(panda_dir / 'meshes').as_posix()}/")
-    fingers = asset_path("urdf", "digit_fingers.urdf.xml").read_text()
-    grasp_target = (
-        '<link name="panda_grasptarget"><inertial><mass value="0"/>'
-        '<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>'
-        '<joint name="panda_grasptarget_hand" type="fixed"><parent link="panda_hand"/>'
-        '<child link="panda_grasptarget"/><origin rpy="0 0 0" xyz="0 0 0.105"/></joint>'
-    )
-    text = text.replace("</robot>", fingers + grasp_target + "\n</robot>")
-    if not visuals:
-        text = re.sub(r"<visual>.*?</visual>", "", text, flags=re.S)
-    digest = hashlib.sha1(text.encode()).hexdigest()[:12]
-    path = Path(tempfile.gettempdir()) / f"vt_gym_panda_digit_{digest}.urdf"
-    if not path.exists():
-        tmp = path.with_suffix(f".{np.random.default_rng().integers(1 << 30)}.tmp")
-        tmp.write_text(text)
-        tmp.replace(path)
-    return path
+    cartesian_stiffness_n_m: float = number(3000.0, 0.0, 1e4, low_open=True)
+    rotational_stiffness_nm_rad: float = number(300.0, 0.0, 1e3, low_open=True)
 
 
 @dataclass(frozen=True)
@@ -129,46 +112,56 @@ class PandaDigit:
     """The robot in one client, loaded once per env. Call ``reset`` at each episode start (``park`` while a new object
     settles).
 
-    ``visuals``: load the arm's visual meshes, for a world that is drawn (a camera, ``render``); without them the
-    load takes a tenth of the time and the physics is the same.
+    ``body_id`` is the hand (the multibody the DIGITs are mounted on, ``gel_links``, ``finger_contact``); the drawn
+    arm, if any, is ``arm.body_id``. ``visuals``: load the visual meshes and the drawn arm, for a world that is drawn
+    (a camera, ``render``); without them the load takes a tenth of the time and the physics is the same.
     """
 
     def __init__(self, client: BulletClient, params: RobotParams, time_step_s: float, visuals: bool = True) -> None:
         self.client = client
         self.params = params
         self.time_step_s = time_step_s
+        self.arm = KinematicArm(client, params.base_position_m, visuals)
+        self.kinematics = self.arm.kinematics
         self.body_id = client.loadURDF(
-            str(_assembled_urdf(visuals)),
-            basePosition=params.base_position_m,
-            useFixedBase=True,
+            str(assembled_urdf("hand", visuals)), basePosition=(0.0, 0.0, 2.0),
             flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
         )
-        names = {client.getJointInfo(self.body_id, j)[1].decode(): j for j in range(client.getNumJoints(self.body_id))}
-        links = {client.getJointInfo(self.body_id, j)[12].decode(): j for j in range(client.getNumJoints(self.body_id))}
-        self.arm_joints = [names[n] for n in ARM_JOINTS]
+        self.body_ids = tuple(b for b in (self.body_id, self.arm.body_id) if b is not None)
+        infos = [client.getJointInfo(self.body_id, j) for j in range(client.getNumJoints(self.body_id))]
+        names = {info[1].decode(): info[0] for info in infos}
+        links = {info[12].decode(): info[0] for info in infos}
         self.finger_joints = [names[n] for n in FINGER_JOINTS]
         self.ee_link = links["panda_grasptarget"]
-        self.hand_link = links["panda_hand"]
+        self.hand_link = -1  # the hand is the base
         self.gel_links = [links[f"digit_{s}_gel"] for s in SIDES]
         self.pad_links = [links[f"digit_{s}_gel_pad"] for s in SIDES]
         self.housing_links = [links[f"digit_{s}_housing"] for s in SIDES]
-        gravity = client.getPhysicsEngineParameters()["gravityAccelerationZ"]
-        # Hold up every moving link's weight, as the Franka's controller compensates gravity. Without it Bullet
-        # solves the contacts with the velocity one step of gravity gives the hand before the arm's motors correct
-        # it: the pads then rub downwards on what they hold, pushing a fruit onto its stem at full kinetic friction
-        # (measured: -1.5 N of stem tension on a grape squeezed with 1.5 N, 0 with this term). An env whose world
-        # has no gravity (vt_gym.sim.gravity) sets it to None.
-        self.gravity_compensation: LinkForces | None = LinkForces(
-            client, [entry for entry in weighted_links(client, self.body_id) if entry[1] >= 0], -gravity
+        masses = weighted_links(client, self.body_id)
+        self.mass_kg = sum(m for _, _, m in masses)
+        self.impedance = CartesianImpedance(
+            client, self.body_id, self.ee_link, stiffness_n_m=params.cartesian_stiffness_n_m,
+            stiffness_nm_rad=params.rotational_stiffness_nm_rad, mass_kg=self.mass_kg,
+            inertia_kg_m2=HAND_ROTATIONAL_INERTIA_KG_M2,
         )
+        gravity = client.getPhysicsEngineParameters()["gravityAccelerationZ"]
+        # Hold up the hand's weight, as the Franka's controller compensates its payload. Without it Bullet
+        # solves the contacts with the velocity one step of gravity gives the hand before the impedance corrects
+        # it: the pads then rub downwards on what they hold, pushing a fruit onto its stem at full kinetic friction
+        # (measured with the joint-controlled arm: -1.5 N of stem tension on a grape squeezed with 1.5 N, 0 with
+        # this term). An env whose world has no gravity (vt_gym.sim.gravity) sets it to None.
+        self.gravity_compensation: LinkForces | None = LinkForces(client, masses, -gravity)
         self._link_states = bound(client, "getLinkStates")
         self._reset_joints = bound(client, "resetJointStatesMultiDof")
-        self._read_links = [self.hand_link, *self.gel_links, self.ee_link]
+        self._reset_base = bound(client, "resetBasePositionAndOrientation")
+        self._reset_velocity = bound(client, "resetBaseVelocity")
+        self._read_links = [self.ee_link, *self.gel_links, self.ee_link]
         self._link_state = bound(client, "getLinkState")
-        self._inverse_kinematics = bound(client, "calculateInverseKinematics")
         self._joint_states = bound(client, "getJointStates")
         self._motor_array = bound(client, "setJointMotorControlArray")
         self._contact_points = bound(client, "getContactPoints")
+        # base link frame -> inertial (COM) frame of the hand: resetBasePositionAndOrientation places the latter
+        self._base_inertial = client.getDynamicsInfo(self.body_id, -1)[3:5]
         # 0.7 x critical damping of the finger's moving mass on the drive stiffness: settles without ringing.
         moving_mass = sum(client.getDynamicsInfo(self.body_id, j)[0] for j in self.finger_joints) / 2
         self._drive_damping = 1.4 * float(np.sqrt(params.finger_drive_stiffness_n_m * moving_mass))
@@ -176,23 +169,18 @@ class PandaDigit:
             link: i for i, pair in enumerate(zip(self.pad_links, self.housing_links)) for link in pair
         }
         self._configure_collisions_and_contacts()
-        self.kinematics = ArmKinematics(
-            _assembled_urdf(visuals=False), params.base_position_m, self.arm_joints,
-            len(self.arm_joints) + len(self.finger_joints), self.ee_link,
-        )
-        self._q_command = np.array(REST_POSE)
         # (m, rad) pose error of the last reset within the joint limits: large when the pose is out of reach
         self.reset_residual: list[float] = [0.0, 0.0]
         self.width_target_m = MAX_WIDTH_M
         self.ee_target_m = np.zeros(3)
         self.orientation: tuple[float, ...] = DOWNWARD_ORIENTATION
         self._commanded_target: np.ndarray | None = None
+        self.park()
 
     def _configure_collisions_and_contacts(self) -> None:
         c, p = self.client, self.params
-        # Only the hand and the DIGIT fingers touch the world: the arm never needs to, and it is cheaper.
-        for link in range(-1, self.hand_link):
-            c.setCollisionFilterGroupMask(self.body_id, link, 0, 0)
+        # a free body: no velocity damping of its own, the impedance's damper is the only one
+        c.changeDynamics(self.body_id, -1, linearDamping=0.0, angularDamping=0.0)
         for pad in self.pad_links:
             c.changeDynamics(
                 self.body_id,
@@ -212,41 +200,52 @@ class PandaDigit:
             c.changeDynamics(self.body_id, joint, jointDamping=0.0, linearDamping=0.0, angularDamping=0.0)
 
     # ---------------------------------------------------------------- reset and control
+    @property
+    def arm_joint_positions_rad(self) -> np.ndarray:
+        """The kinematic arm's commanded joint positions (rad, panda_joint1-7), within the Panda's limits."""
+        return self.arm.q_rad.copy()
+
     def park(self) -> None:
-        """Every joint at its load position (arm upright above its base, far from any task object), still, motors
-        off: where the robot waits while a new object is spawned and settles. Always the same state, so the settle
-        does not depend on where the last episode left the arm. Limp, the arm sags by a few degrees in a settle's
-        0.25 s (with gravity), nowhere near an object, and its motors cost nothing there (position motors were a
-        third of a deformable world's settle); ``reset`` teleports it and commands its motors anew."""
-        self._set_joints(list(range(self.client.getNumJoints(self.body_id))), None)
-        self._motor_array(self.body_id, self.arm_joints, pybullet.VELOCITY_CONTROL, forces=[0.0] * 7)
+        """The arm upright above its base (every joint at zero), the hand at its flange, fingers closed, still: where
+        the robot waits while a new object is spawned and settles, far from it. Always the same state, so the settle
+        does not depend on where the last episode left the robot. Nothing holds the hand during a settle (its 0.25 s
+        are bare physics steps): in a world with gravity it falls about 0.3 m there, touching nothing, and ``reset``
+        teleports it."""
+        self.arm.park()
+        position, orientation = self.arm.tcp_pose()
+        self._place_hand(position, orientation, 0.0)
+        self.impedance.set_target(position, orientation, self.arm.jacobian())
         self._commanded_target = None
 
     def reset(
         self, ee_position_m: np.ndarray, width_m: float, orientation: tuple[float, float, float, float] | None = None
     ) -> None:
-        """Teleport to a joint configuration with the gel centre midpoint at ``ee_position_m``, gripper open.
+        """Teleport to the arm configuration with the gel centre midpoint at ``ee_position_m``, gripper open.
 
         ``orientation``: hand quaternion (x, y, z, w) kept by the IK from now on; None = DOWNWARD_ORIENTATION (every
-        single-object task). A grasp sampler's pose (e.g. a side grasp in a grape bunch) passes its own.
+        single-object task). A grasp sampler's pose (e.g. a side grasp in a grape bunch) passes its own. The hand is
+        placed where the arm's joints reach (``reset_residual`` says how far that is from the pose) and held there.
         """
-        self.kinematics.forget()
         self.orientation = DOWNWARD_ORIENTATION if orientation is None else tuple(float(v) for v in orientation)
-        self._set_joints(self.arm_joints, REST_POSE)
-        for _ in range(20):  # PyBullet's IK, with its pull towards REST_POSE, picks the arm's posture ...
-            q = self._ik(ee_position_m)
-            self._set_joints(self.arm_joints, q)
-        # ... and the Newton solve of vt_gym.sim.kinematics makes it exact inside the joint limits (from the rest
-        # pose when PyBullet's solution lies outside them)
-        self._q_command, *self.reset_residual = self.kinematics.reach(
-            [np.array(q), np.array(REST_POSE)], np.asarray(ee_position_m, float), self.orientation
-        )
-        self._set_joints(self.arm_joints, self._q_command.tolist())
-        self._set_joints(self.finger_joints, [width_m / 2.0] * 2)
+        self.arm.place(np.asarray(ee_position_m, float), self.orientation)
+        self.reset_residual = list(self.arm.reach_residual)
+        position, quaternion = self.arm.tcp_pose()
+        self._place_hand(position, quaternion, width_m / 2.0)
+        self.impedance.set_target(position, quaternion, self.arm.jacobian())
         self.ee_target_m = np.asarray(ee_position_m, dtype=float).copy()
         self.width_target_m = float(width_m)
-        self._commanded_target = None
-        self.command_arm()
+        self._commanded_target = self.ee_target_m.copy()
+
+    def _place_hand(self, tcp_position_m: Sequence[float], tcp_orientation: Sequence[float], finger_m: float) -> None:
+        """Teleport the hand, at rest, with its TCP at the pose and both fingers at ``finger_m``."""
+        c = self.client
+        base_position, _ = c.multiplyTransforms(tcp_position_m, tcp_orientation, (0.0, 0.0, -TCP_OFFSET_M),
+                                                (0.0, 0.0, 0.0, 1.0))
+        com_position, com_orientation = c.multiplyTransforms(base_position, tcp_orientation, *self._base_inertial)
+        self._reset_base(self.body_id, com_position, com_orientation)
+        self._reset_velocity(self.body_id, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        self._set_joints(self.finger_joints, [finger_m] * 2)
+        self.impedance.rest()
 
     def _set_joints(self, joints: list[int], positions: Sequence[float] | None) -> None:
         """Teleport ``joints`` to ``positions`` (None: zeros) at rest, in one command (one forward kinematics pass;
@@ -254,41 +253,37 @@ class PandaDigit:
         values = [[0.0]] * len(joints) if positions is None else [[float(q)] for q in positions]
         self._reset_joints(self.body_id, joints, targetValues=values, targetVelocities=[[0.0]] * len(joints))
 
-    def _ik(self, position: np.ndarray) -> list[float]:
-        q = self._inverse_kinematics(
-            self.body_id,
-            self.ee_link,
-            list(position),
-            self.orientation,
-            lowerLimits=[-2.9, -1.76, -2.9, -3.07, -2.9, -0.02, -2.9],
-            upperLimits=[2.9, 1.76, 2.9, -0.07, 2.9, 3.75, 2.9],
-            jointRanges=[5.8, 3.5, 5.8, 3.0, 5.8, 3.8, 5.8],
-            restPoses=list(REST_POSE),
-            maxNumIterations=20,
-            residualThreshold=1e-5,
-        )
-        return list(q[:7])
-
     def command_arm(self) -> None:
-        """Joint position targets for the Cartesian target; called once per control step.
+        """The impedance's equilibrium for the Cartesian target; called once per control step.
 
-        The commanded joint positions follow the target by differential IK (vt_gym.sim.kinematics), as the
-        Franka's Cartesian motion generator integrates its command. While the target stays where it was (holding,
-        closing, tightening) the joint targets stand as they are.
+        The arm's joints follow the target by differential IK (vt_gym.sim.arm), as the Franka's Cartesian motion
+        generator integrates its command, and the hand is pulled to the TCP pose they reach. A target they do not
+        reach within REACH_TOLERANCE_M / _RAD (out of reach, or past a joint limit) is refused: ``ee_target_m`` goes
+        back to the last reachable one and the arm and hand stay there. While the target stays where it was
+        (holding, closing, tightening) the equilibrium stands as it is.
         """
         if self._commanded_target is not None and np.array_equal(self._commanded_target, self.ee_target_m):
             return
-        self._commanded_target = np.array(self.ee_target_m, dtype=float)
-        self._q_command = self.kinematics.track(self._q_command, self._commanded_target, self.orientation)
-        self._motor_array(
-            self.body_id,
-            self.arm_joints,
-            pybullet.POSITION_CONTROL,
-            targetPositions=self._q_command.tolist(),
-            forces=[87.0] * 4 + [12.0] * 3,
-            positionGains=[0.3] * 7,
-            velocityGains=[1.0] * 7,
-        )
+        target = np.array(self.ee_target_m, dtype=float)
+        last_q = self.arm.q_rad
+        self.arm.track(target, self.orientation)
+        position, orientation = self.arm.tcp_pose()
+        if (np.linalg.norm(position - target) > REACH_TOLERANCE_M
+                or np.linalg.norm(rotation_error(self.orientation, orientation.tolist())) > REACH_TOLERANCE_RAD):
+            # out of reach or past a joint limit: the command is held at the last reachable pose
+            self.arm.hold(last_q)
+            self.ee_target_m = self._commanded_target.copy()
+            return
+        self._commanded_target = target
+        self.impedance.set_target(position, orientation, self.arm.jacobian())
+
+    def actuate(self) -> None:
+        """Everything the robot applies before a physics step: the finger drive, the impedance's wrench on the hand,
+        and the hand's weight compensation (in a world with gravity)."""
+        self.drive_gripper()
+        self.impedance.apply()
+        if self.gravity_compensation is not None:
+            self.gravity_compensation.apply()
 
     def drive_gripper(self) -> None:
         """The finger drive law, applied every physics substep (see the module docstring).
@@ -311,8 +306,6 @@ class PandaDigit:
         self._motor_array(
             self.body_id, self.finger_joints, pybullet.TORQUE_CONTROL, forces=[force + centring, force - centring]
         )
-        if self.gravity_compensation is not None:
-            self.gravity_compensation.apply()
 
     # ---------------------------------------------------------------- measurements
     def ee_position_m(self) -> np.ndarray:
@@ -353,3 +346,6 @@ class PandaDigit:
             ty += fn * n[1] + f1 * d1[1] + f2 * d2[1]
             tz += fn * n[2] + f1 * d1[2] + f2 * d2[2]
         return np.array(normal), np.array([tx, ty, tz])
+
+    def close(self) -> None:
+        self.arm.close()

@@ -28,8 +28,10 @@ class Scene:
     """One PyBullet DIRECT client (never the global module state) with a Panda + DIGIT hand and one task object.
 
     ``load`` readies the world for an episode; ``step`` runs one control step of physics substeps. Per substep, in
-    this order: the gripper drive, the objects' weights (rigid worlds), one physics step, the grip measurement, the
+    this order: the robot's actuation, the objects' weights (rigid worlds), one physics step, the grip measurement, the
     object's events, then every hook added with ``add_substep_hook`` (called with the grip and the substep's dt).
+    Before the substeps, the arm's IK follows the commanded pose (``robot.command_arm``); each substep
+    ``robot.actuate`` applies the gripper drive, the hand's Cartesian impedance and its weight compensation.
     """
 
     def __init__(self, physics: PhysicsConfig, robot_params: RobotParams, *, robot_visuals: bool = True) -> None:
@@ -126,7 +128,7 @@ class Scene:
         """
         if self.physics.deformable:
             return None
-        weights = object_weights(self.client, [self.robot.body_id], self.physics.gravity_m_s2)
+        weights = object_weights(self.client, self.robot.body_ids, self.physics.gravity_m_s2)
         self.client.setGravity(0.0, 0.0, 0.0)
         self.robot.gravity_compensation = None
         return weights
@@ -139,7 +141,7 @@ class Scene:
         """Take the first readings once the task has placed the robot (observation and info of ``reset``)."""
         self._read_robot()
         self.grip = self._measure_grip()
-        self.ee_force_n = np.zeros(3)
+        self.ee_force_n = np.array(self.robot.impedance.reaction_n)
 
     # ------------------------------------------------------------------ stepping
     def step(self) -> None:
@@ -149,7 +151,7 @@ class Scene:
         dt = self.physics.time_step_s
         step_simulation = self._step_simulation
         for _ in range(self.physics.substeps):
-            robot.drive_gripper()
+            robot.actuate()
             if weights is not None:
                 weights.apply()
             step_simulation()
@@ -157,13 +159,15 @@ class Scene:
             obj.on_physics_step(grip, dt)
             for hook in hooks:
                 hook(grip, dt)
+        # the impedance's reaction at the last physics step: the counterpart of the Franka's end-effector force
+        # estimate (at rest it equals the contact forces on the hand; moving, it includes the hand's inertia)
+        self.ee_force_n = np.array(robot.impedance.reaction_n)
         self._read_robot()
         self._check_unstable()
 
     def _measure_grip(self) -> GripState:
         """Contact forces every substep (the break tests need their peaks); finger geometry once per control step."""
-        normal, total = self.robot.finger_contact(self.object.grasped_body())
-        self.ee_force_n = total
+        normal, self.contact_force_n = self.robot.finger_contact(self.object.grasped_body())
         return GripState(normal, self._closing_axis, self._finger_positions)
 
     def _read_robot(self) -> None:
@@ -233,7 +237,7 @@ class Scene:
             return
         self._closed = True
         if self.robot is not None:
-            self.robot.kinematics.close()
+            self.robot.close()
         try:
             self.client.disconnect()
         except Exception:  # noqa: BLE001 - already gone
