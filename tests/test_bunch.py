@@ -120,7 +120,7 @@ def test_pipeline_grasps_respect_the_cone_and_clear_the_neighbours(reset_env):
     # touching nothing: no contact with any berry, the target not yet squeezed.
     robot = scene.robot
     assert np.linalg.norm(robot.ee_position_m() - g.center_m) < 0.001
-    q = np.array([s[0] for s in scene.client.getJointStates(robot.body_id, robot.arm_joints)])
+    q = robot.arm_joint_positions_rad
     assert np.all(q >= PANDA_Q_LOW) and np.all(q <= PANDA_Q_HIGH)
     for body in task.bunch.soft_body_ids() + task.bunch.back_ids:
         assert not scene.client.getContactPoints(bodyA=robot.body_id, bodyB=body)
