@@ -7,13 +7,14 @@ Three parts are written (once per content, into the temp dir):
 - ``"full"``: arm, hand and fingers in one fixed-base body, the kinematic twin that gives forward kinematics and
   Jacobians of the TCP (vt_gym.sim.kinematics).
 
-The hand's inertial (``HAND_INERTIAL``) replaces panda.urdf's placeholder: the Franka Hand's mass and centre of mass
-(Franka's mechanical data of the hand, as entered in Desk: 0.73 kg at (-0.01, 0, 0.03) m in the flange frame,
-here in the hand frame, which is turned -45 deg about z), and as rotational inertia the wrist's reflected rotor
-inertia, 0.2 kg m^2 per axis (Franka's data for axes 5-7 of the FR3, 0.2055 kg m^2, quoted in Drake's
-franka_description README): under impedance control the Franka's flange turns against its wrist motors' inertia,
-not the hand's own 0.001-0.0025 kg m^2, and with that inertia the explicit rotational spring-damper is stable at the
-rigid tasks' 1/120 s step (vt_gym.sim.impedance). The hand's collision mesh is kept; the fingers' masses (0.405 kg
+The hand's inertial (``HAND_INERTIAL``) replaces panda.urdf's placeholder. It stands for what the Franka's flange
+moves against under impedance control: the Franka Hand (Franka's mechanical data of the hand, as entered in Desk:
+0.73 kg at (-0.01, 0, 0.03) m in the flange frame, here in the hand frame, which is turned -45 deg about z) plus the
+arm's apparent mass there (``ARM_APPARENT_MASS_KG``, a choice), and as rotational inertia the wrist's reflected
+rotor inertia, 0.2 kg m^2 per axis (Franka's data for axes 5-7 of the FR3, 0.2055 kg m^2, quoted in Drake's
+franka_description README; the Panda's apparent rotational inertia at the TCP is 0.08-0.7 kg m^2 from its rotors
+alone), not the hand's own 0.001-0.0025 kg m^2: with that inertia the explicit rotational spring-damper is stable at
+the rigid tasks' 1/120 s step (vt_gym.sim.impedance). The hand's collision mesh is kept; the fingers' masses (0.405 kg
 each, their effective moving mass) are documented in the fingers' URDF.
 """
 
@@ -32,6 +33,13 @@ from vt_gym.assets import asset_path
 
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
 HAND_MASS_KG = 0.73
+# The arm's apparent translational mass at the flange, which the kinematic arm no longer has: (J M^-1 J^T)^-1 of
+# the Panda at the pre-grasp poses is 0.8-2 kg from the reflected rotor inertias alone and 4-8 kg with
+# pybullet_data's link masses (its inertia tensors are placeholders); 2.3 kg is a choice between them. Measured: with
+# the hand's 0.73 kg alone a detached tomato crept towards the palm at ~0.75 mm/s in the grip (Bullet's deformable
+# contact against a light free body) until it rolled out and its mesh inverted (all three Table I tomato episodes);
+# with 3 kg on the base it creeps 0.18 mm/s and every episode succeeds.
+ARM_APPARENT_MASS_KG = 2.3
 HAND_ROTATIONAL_INERTIA_KG_M2 = 0.2
 _COM_FLANGE_M = (-0.01, 0.0, 0.03)
 _C, _S = math.cos(math.pi / 4), math.sin(math.pi / 4)  # flange -> hand frame: rotate the vector by +45 deg
@@ -39,7 +47,8 @@ HAND_COM_M = (_C * _COM_FLANGE_M[0] - _S * _COM_FLANGE_M[1], _S * _COM_FLANGE_M[
               _COM_FLANGE_M[2])
 HAND_INERTIAL = (
     f'<inertial><origin rpy="0 0 0" xyz="{HAND_COM_M[0]:.6f} {HAND_COM_M[1]:.6f} {HAND_COM_M[2]:.6f}"/>'
-    f'<mass value="{HAND_MASS_KG}"/><inertia ixx="{HAND_ROTATIONAL_INERTIA_KG_M2}" ixy="0" ixz="0" '
+    f'<mass value="{HAND_MASS_KG + ARM_APPARENT_MASS_KG}"/>'
+    f'<inertia ixx="{HAND_ROTATIONAL_INERTIA_KG_M2}" ixy="0" ixz="0" '
     f'iyy="{HAND_ROTATIONAL_INERTIA_KG_M2}" iyz="0" izz="{HAND_ROTATIONAL_INERTIA_KG_M2}"/></inertial>'
 )
 TCP_OFFSET_M = 0.105  # panda_grasptarget (the gel centre midpoint) along the hand's z
