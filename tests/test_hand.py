@@ -12,7 +12,7 @@ import vt_gym  # noqa: F401 - registers the ids
 from vt_gym.sim.client import PhysicsConfig, make_client
 from vt_gym.sim.impedance import PANDA_TORQUE_LIMITS_NM
 from vt_gym.sim.kinematics import PANDA_Q_HIGH, PANDA_Q_LOW, rotation_error
-from vt_gym.sim.robot import DOWNWARD_ORIENTATION, FINGER_CENTRING_N_M, PandaDigit, RobotParams
+from vt_gym.sim.robot import DOWNWARD_ORIENTATION, FINGER_CENTRING_N_M, REACH_TOLERANCE_M, PandaDigit, RobotParams
 
 DT_S = 1.0 / 240.0
 HOME_M = np.array([0.0, 0.0, 0.3])
@@ -104,12 +104,15 @@ def test_the_arm_follows_the_ik_of_the_command_within_its_limits_and_holds_at_it
         drawn = np.array([s[0] for s in client.getJointStates(robot.arm.body_id, robot.arm.joints)])
         np.testing.assert_allclose(drawn, q, atol=1e-12)
     reached, _ = robot.arm.tcp_pose()
-    np.testing.assert_allclose(robot.impedance.target_position_m, reached, atol=1e-12)
-    # the command was held at the last reachable pose, on the line it was moving along
-    np.testing.assert_allclose(robot.ee_target_m, reached, atol=1e-3)
+    # the command was held at the last reachable pose, on the line it was moving along: the impedance's equilibrium
+    # is where the arm's joints put the TCP (within REACH_TOLERANCE_M: between exact steps the differential IK
+    # follows the command, near the reach limit less well)
+    np.testing.assert_allclose(robot.impedance.target_position_m, reached, atol=REACH_TOLERANCE_M)
+    np.testing.assert_allclose(robot.ee_target_m, robot.impedance.target_position_m, atol=REACH_TOLERANCE_M)
     assert 0.1 < reached[0] < 0.4 and abs(reached[1]) < 1e-3 and abs(reached[2] - HOME_M[2]) < 1e-3
     _run(client, robot, 0.5)
-    np.testing.assert_allclose(_tcp(client, robot)[0], reached, atol=1e-4)  # ... and the hand is held there
+    # ... and the hand is held there
+    np.testing.assert_allclose(_tcp(client, robot)[0], robot.impedance.target_position_m, atol=1e-4)
 
 
 def test_the_arm_is_out_of_the_contact_solve(rig) -> None:
@@ -137,7 +140,8 @@ def test_ee_force_and_info_report_the_impedance_and_the_arm() -> None:
         assert info["ee_force_norm_n"] == pytest.approx(float(np.linalg.norm(reaction)))
         q = info["arm_joint_positions_rad"]
         assert q.shape == (7,) and np.all(q >= PANDA_Q_LOW) and np.all(q <= PANDA_Q_HIGH)
-        np.testing.assert_allclose(robot.arm.kinematics.pose(q)[0], robot.impedance.target_position_m, atol=1e-12)
+        # the joints reach the equilibrium to under 1 % of the 2 mm between exact IK steps
+        np.testing.assert_allclose(robot.arm.kinematics.pose(q)[0], robot.impedance.target_position_m, atol=2e-5)
     finally:
         env.close()
 

@@ -26,6 +26,7 @@ ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 # Joint configuration close to the pre-grasp poses; seeds IK and its null space (panda-gym uses a similar one).
 REST_POSE = (0.0, 0.35, 0.0, -2.2, 0.0, 2.55, 0.785)
 PARK_POSE = (0.0,) * 7  # upright above the base, far from every task object
+JACOBIAN_REUSE_RAD = 0.01
 
 
 class KinematicArm:
@@ -50,11 +51,13 @@ class KinematicArm:
         self.kinematics = ArmKinematics(twin, base_position_m, ARM_JOINTS, "panda_grasptarget")
         self.q_rad = np.array(PARK_POSE, dtype=float)
         self.reach_residual = (0.0, 0.0)  # (m, rad) of the last full solve (reset): large when out of reach
+        self._jacobian: tuple[np.ndarray, np.ndarray] | None = None  # (q, J) last computed
 
     def place(self, position_m: np.ndarray, orientation: tuple[float, ...]) -> None:
         """Full solve for a teleport (reset): PyBullet's IK picks the posture, Newton makes it exact within the
         joint limits (from the rest pose when PyBullet's answer lies outside them)."""
         self.kinematics.forget()
+        self._jacobian = None
         seed = self.kinematics.pybullet_ik(position_m, orientation, REST_POSE)
         q, *residual = self.kinematics.reach([seed, np.array(REST_POSE)], np.asarray(position_m, float), orientation)
         self.reach_residual = (float(residual[0]), float(residual[1]))
@@ -62,12 +65,14 @@ class KinematicArm:
 
     def park(self) -> None:
         self.kinematics.forget()
+        self._jacobian = None
         self.reach_residual = (0.0, 0.0)
         self._set(np.array(PARK_POSE, dtype=float))
 
-    def track(self, position_m: np.ndarray, orientation: tuple[float, ...]) -> None:
-        """Follow a moved command by differential IK (a control step)."""
+    def track(self, position_m: np.ndarray, orientation: tuple[float, ...]) -> bool:
+        """Follow a moved command by differential IK (a control step); True if it took an exact Newton step."""
         self._set(self.kinematics.track(self.q_rad, np.asarray(position_m, float), orientation))
+        return self.kinematics.last_step_exact
 
     def hold(self, q: np.ndarray) -> None:
         """Back to joint positions ``q`` (a refused command) and a fresh differential IK from there."""
@@ -79,8 +84,13 @@ class KinematicArm:
         return self.kinematics.pose(self.q_rad)
 
     def jacobian(self) -> np.ndarray:
-        """(6, 7) TCP Jacobian at the commanded joints (maps the impedance's wrench to joint torques)."""
-        return self.kinematics.jacobian(self.q_rad)
+        """(6, 7) TCP Jacobian at the commanded joints (maps the impedance's wrench to joint torques), reused while
+        no joint has moved JACOBIAN_REUSE_RAD since it was computed: it only scales the wrench at the torque limits,
+        where 1 % does not matter, and a fresh one is a fifth of a rigid task's IK time per control step."""
+        cached = self._jacobian
+        if cached is None or np.abs(self.q_rad - cached[0]).max() > JACOBIAN_REUSE_RAD:
+            cached = self._jacobian = (self.q_rad.copy(), self.kinematics.jacobian(self.q_rad))
+        return cached[1]
 
     def _set(self, q: np.ndarray) -> None:
         self.q_rad = np.asarray(q, dtype=float)

@@ -63,6 +63,9 @@ class ArmKinematics:
         self._inverse_xyz: list[list[float]] = []  # its position columns, as plain floats for track()
         self._tracked: tuple[list[float], tuple[float, ...]] | None = None  # pose the last command solved for
         self._travel_m = 0.0  # target travel since the last exact step
+        # whether the last ``track`` made an exact Newton step (else it followed the last inverse, within the limits)
+        self.last_step_exact = True
+        self._ik = bound(self._client, "calculateInverseKinematics")
 
     def forget(self) -> None:
         """Drop the reused inverse Jacobian: an episode must not depend on the one before (same seed, same run)."""
@@ -85,10 +88,12 @@ class ArmKinematics:
                 q_new = [qi + a * dx + b * dy + c * dz for qi, (a, b, c) in zip(q.tolist(), self._inverse_xyz)]
                 if all(lo <= v <= hi for v, lo, hi in zip(q_new, _Q_LOW, _Q_HIGH)):
                     self._tracked = (target, orientation)
+                    self.last_step_exact = False
                     return np.array(q_new)
         q_next, _, _ = self.solve(q, np.array(target), orientation, iterations=1)
         self._tracked = (target, orientation)
         self._travel_m = 0.0
+        self.last_step_exact = True
         return q_next
 
     def pybullet_ik(self, position_m: np.ndarray, orientation: tuple[float, ...], rest_pose: tuple[float, ...],
@@ -99,7 +104,7 @@ class ArmKinematics:
         self._reset_joints(self._body, self.arm_joints, [[v] for v in rest_pose])
         q = list(rest_pose)
         for _ in range(rounds):
-            q = list(self._client.calculateInverseKinematics(
+            q = list(self._ik(
                 self._body, self.ee_link, [float(v) for v in position_m], list(orientation),
                 lowerLimits=[-2.9, -1.76, -2.9, -3.07, -2.9, -0.02, -2.9],
                 upperLimits=[2.9, 1.76, 2.9, -0.07, 2.9, 3.75, 2.9],

@@ -266,14 +266,19 @@ class PandaDigit:
             return
         target = np.array(self.ee_target_m, dtype=float)
         last_q = self.arm.q_rad
-        self.arm.track(target, self.orientation)
-        position, orientation = self.arm.tcp_pose()
-        if (np.linalg.norm(position - target) > REACH_TOLERANCE_M
-                or np.linalg.norm(rotation_error(self.orientation, orientation.tolist())) > REACH_TOLERANCE_RAD):
-            # out of reach or past a joint limit: the command is held at the last reachable pose
-            self.arm.hold(last_q)
-            self.ee_target_m = self._commanded_target.copy()
-            return
+        if self.arm.track(target, self.orientation):
+            # an exact Newton step: where it put the TCP says whether the command is reachable
+            position, orientation = self.arm.tcp_pose()
+            if (np.linalg.norm(position - target) > REACH_TOLERANCE_M
+                    or np.linalg.norm(rotation_error(self.orientation, orientation.tolist())) > REACH_TOLERANCE_RAD):
+                # out of reach or past a joint limit: the command is held at the last reachable pose
+                self.arm.hold(last_q)
+                self.ee_target_m = self._commanded_target.copy()
+                return
+        else:
+            # the last inverse followed a move of under 2 mm since an exact step, within the joint limits: the
+            # joints reach the target to a few um (vt_gym.sim.kinematics), no forward kinematics needed
+            position, orientation = target, self.orientation
         self._commanded_target = target
         self.impedance.set_target(position, orientation, self.arm.jacobian())
 
