@@ -269,7 +269,8 @@ class PandaDigit:
         if self.arm.track(target, self.orientation):
             # an exact Newton step: where it put the TCP says whether the command is reachable
             position, orientation = self.arm.tcp_pose()
-            if (np.linalg.norm(position - target) > REACH_TOLERANCE_M
+            if self._commanded_target is not None and (
+                    np.linalg.norm(position - target) > REACH_TOLERANCE_M
                     or np.linalg.norm(rotation_error(self.orientation, orientation.tolist())) > REACH_TOLERANCE_RAD):
                 # out of reach or past a joint limit: the command is held at the last reachable pose
                 self.arm.hold(last_q)
