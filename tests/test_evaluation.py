@@ -301,3 +301,20 @@ def test_episode_record_is_strict_json(full_run):
     for line in (out / "episodes.jsonl").read_text().splitlines():
         json.loads(line, parse_constant=lambda c: pytest.fail(f"non-standard JSON constant {c}"))
     assert np.isfinite([r["simulated_s"] for r in full_run[1]]).all()
+
+
+def test_fig4_gives_every_controller_state_its_own_colour():
+    """Paper Fig. 4 legibility: each state's background differs from every other's by >= 70 in RGB (0-255 per
+    channel), and every state of the controller has one."""
+    from itertools import combinations
+
+    from vt_gym.evaluation.plots import STATE_STYLE
+    from vt_gym.policies import ControllerState
+
+    assert set(STATE_STYLE) == {int(s) for s in ControllerState}
+
+    def rgb(colour: str) -> np.ndarray:
+        return np.array([int(colour[i:i + 2], 16) for i in (1, 3, 5)], dtype=float)
+
+    for (a, (_, ca)), (b, (_, cb)) in combinations(STATE_STYLE.items(), 2):
+        assert np.linalg.norm(rgb(ca) - rgb(cb)) >= 70.0, (STATE_STYLE[a][0], STATE_STYLE[b][0])

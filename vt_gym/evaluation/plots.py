@@ -11,16 +11,17 @@ from typing import Any
 
 import numpy as np
 
-# Paper Fig. 4: manipulation on light red, a slip starts a yellow block; the rest are ours.
+# Paper Fig. 4: manipulation on light red, a slip starts a yellow block; the other states' colours are ours, chosen
+# so that no two states look alike (tests/test_evaluation.py checks their distance in RGB).
 STATE_STYLE = {
-    0: ("calibrate noise", "#dddddd"),
-    1: ("reference", "#c6dbef"),
-    2: ("close", "#c7e9c0"),
-    3: ("holding reference", "#dadaeb"),
-    4: ("manipulate", "#fcbba1"),
-    5: ("reverse (slip)", "#ffeda0"),
-    6: ("tighten", "#fdd0a2"),
-    7: ("gain", "#bcbddc"),
+    0: ("calibrate noise", "#d9d9d9"),  # grey
+    1: ("reference", "#6baed6"),  # blue
+    2: ("close", "#a1d99b"),  # light green
+    3: ("holding reference", "#c994c7"),  # mauve
+    4: ("manipulate", "#fc9272"),  # light red (paper)
+    5: ("reverse (slip)", "#ffeda0"),  # yellow (paper)
+    6: ("tighten", "#238b45"),  # dark green
+    7: ("gain", "#8c6d31"),  # brown
 }
 
 
