@@ -19,8 +19,11 @@ def test_baseline_detaches_the_grape_without_damage(env_id):
 
 
 @pytest.mark.slow
-def test_black_grape_needs_more_tightening_than_white():
-    """Paper Table I: black grape 2.67 slips, 18.5 % compression; white 1.33 slips, 13.8 %."""
+def test_black_grape_needs_more_tightening_than_white_as_fitted():
+    """Paper Table I: black grape 2.67 slips, 18.5 % compression; white 1.33 slips, 13.8 %.
+
+    Fitted to Table I, not a prediction: the black grape's softer flesh and stronger pedicel were chosen to give this
+    ordering (envs/detach_black_grape.toml); the test guards that calibration."""
     slips, compression = {}, {}
     for env_id in GRAPES:
         runs = [run_baseline(env_id, seed) for seed in range(3)]

@@ -53,11 +53,13 @@ def test_baseline_succeeds_without_damage(env_id):
 
 
 @pytest.mark.slow
-def test_slip_counts_rank_as_in_table_1():
-    """Paper Table I: rough connector (11) > smooth connector (5) > egg (1) and glass (0.67), over 3 seeds.
+def test_slip_counts_rank_as_in_table_1_partly_fitted():
+    """Paper Table I: rough connector (11) > smooth connector (5) > egg (1) >= glass (0.67), over 3 seeds.
 
-    The lifts need at most about one tightening each; which of the two needs more is within the paper's own
-    spread (glass 0.67 +- 0.47), so only their bound is checked.
+    Partly fitted to Table I: the smooth connector's 1 N holding force was chosen below the datasheets' 3-20 N so
+    that it needs fewer tightenings than the rough one (envs/unplug_smooth_connector.toml), so rough > smooth checks
+    that calibration. smooth > egg >= glass is a prediction of the objects' cited frictions and masses; the
+    simulation needs no tightening on either lift (paper 1 and 0.67), which the README says.
     """
     means = {}
     for env_id in RIGID:
@@ -68,7 +70,7 @@ def test_slip_counts_rank_as_in_table_1():
             slips.append(policy.slip_count)
         means[env_id] = float(np.mean(slips))
     rough, smooth, egg, glass = (means[i] for i in RIGID)
-    assert rough > smooth > max(egg, glass), means
+    assert rough > smooth > egg >= glass, means
     assert egg <= 1.0 and glass <= 1.0, means
 
 

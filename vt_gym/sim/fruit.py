@@ -111,11 +111,11 @@ class Variety:
 # grape berries (estimate; the paper says they are much softer than the DIGIT elastomer); tomato 1.5 MPa (estimate:
 # ripe tomatoes compressed between plates show about 2-10 N per mm at 1 mm, which the Hertz contact of a 3 cm radius
 # turns into E of about 0.7-3 MPa; 1.5 MPa gives 4.6 N/mm, three times the 0.5 MPa of the simulated DIGIT gel, so the
-# tomato imprints the gel like a firm object while a grape deforms itself); black softer than white, which is one
-# reason it needs more tightenings (paper
-# Table I: 2.67 vs 1.33 slips, 18.5 % vs 13.8 % compression). Poisson ratio 0.4: soft, water-rich tissue (estimate;
+# tomato imprints the gel like a firm object while a grape deforms itself); black softer than white, fitted to Table I
+# (chosen so that it needs more compression and tightenings, as in the paper's 18.5 % vs 13.8 % and 2.67 vs 1.33
+# slips). Poisson ratio 0.4: soft, water-rich tissue (estimate;
 # 0.3-0.49 in fruit texture literature). Pedicel detachment force: table-grape berries roughly 1-4 N in the literature
-# on berry drop/shatter; here white 1.0 N, black 1.3 N (a stronger pedicel, the other reason for more slips), kept
+# on berry drop/shatter; here white 1.0 N, black 1.3 N (a stronger pedicel, fitted to Table I's slip ordering), kept
 # at the low end because a berry sliding between the gels under more stem tension (white > 1.5 N, black > 1.3 N)
 # blew up in PyBullet (see the module docstring); tomato: the paper calls its connection weak (fewest slips), 2.0 N
 # of tension on top of its 1 N weight (the brief's 2-5 N, at the low end for the same reason). Friction: coefficient
