@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 from vt_gym.assets import data_root
 from vt_gym.params import REQUIRED, Params, boolean, build_dataclass, choice, integer, number, text, vector
 from vt_gym.sim.client import PhysicsConfig
+from vt_gym.sim.contact_truth import ContactTruthParams
 from vt_gym.sim.robot import RobotParams
 
 if TYPE_CHECKING:
@@ -118,6 +119,7 @@ class PipelineSpec(Params):
 # The parameter groups a gym.make kwarg can name, by group name (the object and tactile groups follow from the spec).
 GROUPS: dict[str, type[Params]] = {
     "physics": PhysicsConfig, "motion": MotionSpec, "grasp": GraspSpec, "reward": RewardSpec, "robot": RobotParams,
+    "contact_truth": ContactTruthParams,
 }
 
 
@@ -138,6 +140,8 @@ class TaskSpec(Params):
     grasp: GraspSpec
     reward: RewardSpec
     robot: RobotParams
+    contact_truth: ContactTruthParams  # the slip ground truth's thresholds (info["contact_truth"]); a [contact_truth]
+    # table is optional, the defaults and their sources are in vt_gym.sim.contact_truth
     object_type: str = text(REQUIRED)
     object_params: dict[str, Any]
     tactile: dict[str, Any] = field(default_factory=dict)

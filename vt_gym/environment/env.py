@@ -15,6 +15,7 @@ import numpy as np
 from gymnasium import spaces
 
 from vt_gym.environment.task import Task
+from vt_gym.sim.contact_truth import ContactTruth
 from vt_gym.sim.objects_base import ObjectStatus
 from vt_gym.sim.robot import MAX_WIDTH_M
 from vt_gym.sim.scene import Scene
@@ -105,7 +106,10 @@ class TactileManipulationEnv(gym.Env):
         self._loaded = True
         obs = self._observe()
         status = scene.object_status()
-        return obs, self._info(status, scene.instability(status), events, overridden=False)
+        unstable_cause = scene.instability(status)
+        self._contact_truth = ContactTruth(self.task.spec.contact_truth, self.control_dt)
+        self._contact_truth.update(scene, self._t, bool(unstable_cause))
+        return obs, self._info(status, unstable_cause, events, overridden=False)
 
     def _make_sensors(self) -> list:
         """The episode's two DIGITs, each with a new noise seed: the last episode's restarted while the robot they
@@ -144,6 +148,8 @@ class TactileManipulationEnv(gym.Env):
         status = scene.object_status()
         unstable_cause = scene.instability(status)
         unstable = bool(unstable_cause)
+        # the slip ground truth of this step's physics, before the task may teleport the robot (the bunch)
+        self._contact_truth.update(scene, self._t, unstable)
         after = scene.object_position_m()
         progress = sum((b - a) * d for a, b, d in zip(before, after, task.motion_direction))
         progress_m = progress if math.isfinite(progress) and not unstable else 0.0
@@ -151,6 +157,8 @@ class TactileManipulationEnv(gym.Env):
         # next pre-approach pose). After a blow-up the last good observation is returned rather than NaN garbage.
         obs = {k: v.copy() for k, v in self._last_obs.items()} if unstable else self._observe()
         result = task.after_step(scene, self._t, status, unstable, progress_m, self._gels_touched())
+        if any(event["name"] == "subtask_start" for event in result.events):
+            self._contact_truth.start_subtask(self._t)
         info = self._info(status, unstable_cause, result.events, overridden)
         return obs, result.reward, result.terminated, False, info
 
@@ -209,6 +217,7 @@ class TactileManipulationEnv(gym.Env):
             "object": dict(status.extra),
             "events": events,
             "action_overridden": overridden,
+            "contact_truth": self._contact_truth.info(),
         }
         info.update(self.task.info(scene, status))
         return info

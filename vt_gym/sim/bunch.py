@@ -317,6 +317,14 @@ class GrapeBunch:
             return self.position_m.copy()
         return self.target.grasp_point()
 
+    def material_pose(self) -> None:
+        """None: the berries are FEM bodies (see ``material_nodes_m``)."""
+        return None
+
+    def material_nodes_m(self) -> np.ndarray | None:
+        """The target berry's nodes at the last physics substep (None between targets)."""
+        return None if self._target is None else self.target.material_nodes_m()
+
     def on_physics_step(self, grip: GripState, dt: float) -> None:
         """The target feels the grip; every other soft berry on the bunch is updated with no grip force."""
         self._physics_steps += 1

@@ -667,6 +667,16 @@ class SoftFruit:
         """Current positions of the simulation-mesh nodes (N, 3), metres (a copy)."""
         return np.array(self._nodes_m, dtype=float) if self._nodes_m is not None else np.zeros((0, 3))
 
+    def material_pose(self) -> None:
+        """None: an FEM body has no rigid pose (the slip ground truth differences its nodes instead)."""
+        return None
+
+    def material_nodes_m(self) -> np.ndarray | None:
+        """The nodes read at the last physics substep (not a copy: read-only), None before a spawn or once unstable."""
+        if self._client is None or self.unstable:
+            return None
+        return self._nodes_m
+
     # --------------------------------------------------------------------------------------------- per substep
     def on_physics_step(self, grip: GripState, dt: float) -> None:
         """Read the mesh and update stem load, detachment, compression, damage, held/carried/dropped, stability.

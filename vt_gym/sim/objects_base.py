@@ -85,3 +85,13 @@ class SceneObject(Protocol):
 
     def status(self) -> ObjectStatus:
         """The object's current events."""
+
+    # The slip ground truth (vt_gym.sim.contact_truth) follows the grasped body's material through one of these two,
+    # from the state the object read at its last physics substep (no extra PyBullet call).
+    def material_pose(self) -> tuple[tuple[float, float, float], tuple[float, float, float, float]] | None:
+        """World pose (centre of mass in m, orientation x, y, z, w) of the grasped rigid body; None for an FEM body
+        or without a grasped body."""
+
+    def material_nodes_m(self) -> np.ndarray | None:
+        """The grasped FEM body's simulation-mesh nodes (N, 3), world, m, at the last substep (read-only); None for
+        a rigid body or without a grasped body."""

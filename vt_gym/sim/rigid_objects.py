@@ -47,6 +47,7 @@ class _RigidObject:
         self._released = False  # unplugged or lifted off its support: from now on a drop is possible
         self._was_held = False
         self._unheld_s = 0.0
+        self._last_pose: tuple | None = None  # getBasePositionAndOrientation at the last physics substep
 
     def _start(self, client: BulletClient) -> None:
         self.client = client
@@ -60,6 +61,7 @@ class _RigidObject:
 
     def mark_rest(self) -> None:
         """Take the current pose as the rest pose events are measured from (called after settling)."""
+        self._last_pose = None  # the pose of the last substep, once there is one
         self._rest = self._base_pose(self.body_id)[0]
         self._peak_z = self._rest[2]
         self._was_held = False
@@ -79,13 +81,22 @@ class _RigidObject:
     def status(self) -> ObjectStatus:
         return self._status
 
+    def material_pose(self) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
+        """Pose of the body (base centre of mass and orientation; the compound's links are fixed to it) at the last
+        physics substep, as read there for the object's own events."""
+        return self._last_pose or self._base_pose(self.body_id)
+
+    def material_nodes_m(self) -> None:
+        return None
+
     def _common_step(self, grip: GripState, dt: float) -> tuple[float, float, float]:
         """Damage, hold and drop bookkeeping after a physics substep; returns the object's position.
 
         Plain floats and tuples: this runs after every physics substep.
         """
         s = self._status
-        pos = self._base_pose(self.body_id)[0]
+        self._last_pose = pose = self._base_pose(self.body_id)
+        pos = pose[0]
         vx, vy, vz = self._base_velocity(self.body_id)[0]
         speed = math.sqrt(vx * vx + vy * vy + vz * vz)
         offset = math.dist(pos, self._rest)

@@ -25,6 +25,7 @@ from pybullet_utils.bullet_client import BulletClient
 from vt_gym.assets import asset_path
 from vt_gym.params import Params, number, vector
 from vt_gym.sim.client import bound
+from vt_gym.sim.contact_truth import NO_PATCH, GelPatch
 from vt_gym.sim.gravity import LinkForces, weighted_links
 from vt_gym.sim.kinematics import ArmKinematics
 
@@ -118,6 +119,8 @@ class RobotReading:
     finger_velocities_m_s: tuple[float, float]
     gel_positions_m: tuple[tuple[float, float, float], tuple[float, float, float]]  # gel frame origins, left, right
     ee_position_m: tuple[float, float, float]  # the gel centre midpoint (panda_grasptarget)
+    # gel frame orientations (x, y, z, w), left, right: the slip ground truth's (vt_gym.sim.contact_truth)
+    gel_orientations_xyzw: tuple[tuple[float, float, float, float], tuple[float, float, float, float]]
 
     @property
     def width_m(self) -> float:
@@ -175,6 +178,7 @@ class PandaDigit:
         self._finger_of_link = {
             link: i for i, pair in enumerate(zip(self.pad_links, self.housing_links)) for link in pair
         }
+        self.last_contacts: tuple = ()
         self._configure_collisions_and_contacts()
         self.kinematics = ArmKinematics(
             _assembled_urdf(visuals=False), params.base_position_m, self.arm_joints,
@@ -330,20 +334,26 @@ class PandaDigit:
         """The control step's measurements in two PyBullet calls (one forward-kinematics pass)."""
         links = self._link_states(self.body_id, self._read_links, computeLinkVelocity=1, computeForwardKinematics=1)
         (q_left, v_left, *_), (q_right, v_right, *_) = self._joint_states(self.body_id, self.finger_joints)
+        left, right = links[1], links[2]
         return RobotReading(
             hand_velocity_m_s=links[0][6],
             finger_positions_m=(q_left, q_right),
             finger_velocities_m_s=(v_left, v_right),
-            gel_positions_m=(links[1][4], links[2][4]),
+            gel_positions_m=(left[4], right[4]),
             ee_position_m=links[3][4],
+            gel_orientations_xyzw=(left[5], right[5]),
         )
 
     def finger_contact(self, other_body: int) -> tuple[np.ndarray, np.ndarray]:
-        """Per-finger normal force (N) on ``other_body`` and the total contact force vector (N) the fingers feel."""
+        """Per-finger normal force (N) on ``other_body`` and the total contact force vector (N) the fingers feel.
+
+        The contact points stay in ``last_contacts`` (the slip ground truth reads the last substep's once per step).
+        """
         normal = [0.0, 0.0]
         tx = ty = tz = 0.0
         finger_of_link = self._finger_of_link
-        for cp in self._contact_points(bodyA=self.body_id, bodyB=other_body):
+        self.last_contacts = contacts = self._contact_points(bodyA=self.body_id, bodyB=other_body)
+        for cp in contacts:
             side = finger_of_link.get(cp[3])
             if side is None:
                 continue
@@ -353,3 +363,32 @@ class PandaDigit:
             ty += fn * n[1] + f1 * d1[1] + f2 * d2[1]
             tz += fn * n[2] + f1 * d1[2] + f2 * d2[2]
         return np.array(normal), np.array([tx, ty, tz])
+
+    def gel_contact_patches(self, body: int) -> tuple[GelPatch, GelPatch]:
+        """What each gel pad touches of ``body`` at the last ``finger_contact`` (contact points with a normal force
+        only; the housings are not the sensor). Unrolled per pad: it runs every control step."""
+        if body < 0:  # getContactPoints' bodyB=-1 means every body: no grasped body, no patch
+            return NO_PATCH, NO_PATCH
+        left_pad, right_pad = self.pad_links
+        lf = lx = ly = lz = rf = rx = ry = rz = 0.0
+        left: list = []
+        right: list = []
+        for cp in self.last_contacts:
+            fn = cp[9]
+            if not fn > 0.0 or cp[2] != body:
+                continue
+            link, p = cp[3], cp[6]
+            if link == left_pad:
+                lf += fn
+                lx += fn * p[0]
+                ly += fn * p[1]
+                lz += fn * p[2]
+                left.append((fn, p))
+            elif link == right_pad:
+                rf += fn
+                rx += fn * p[0]
+                ry += fn * p[1]
+                rz += fn * p[2]
+                right.append((fn, p))
+        return (GelPatch(lf, (lx / lf, ly / lf, lz / lf), left) if left else NO_PATCH,
+                GelPatch(rf, (rx / rf, ry / rf, rz / rf), right) if right else NO_PATCH)

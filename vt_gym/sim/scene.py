@@ -14,6 +14,7 @@ import numpy as np
 
 from vt_gym.grasping.camera import DepthCamera
 from vt_gym.sim.client import PhysicsConfig, bound, build_world, make_client
+from vt_gym.sim.contact_truth import GelPatch
 from vt_gym.sim.gravity import LinkForces, object_weights
 from vt_gym.sim.objects_base import GripState, ObjectStatus, SceneObject
 from vt_gym.sim.robot import PandaDigit, RobotParams, RobotReading
@@ -203,6 +204,10 @@ class Scene:
 
     def grasp_point_m(self) -> np.ndarray:
         return self.object.grasp_point()
+
+    def gel_contact_patches(self) -> tuple[GelPatch, GelPatch]:
+        """What each gel pad [left, right] touches of the grasped body at the last substep (the slip ground truth)."""
+        return self.robot.gel_contact_patches(self.object.grasped_body())
 
     @property
     def ee_position_m(self) -> tuple[float, float, float]:
