@@ -155,6 +155,26 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_detection_report(args: argparse.Namespace) -> int:
+    from vt_gym.evaluation.detection_report import detection_report, parse_sweep
+
+    result = detection_report(
+        args.tasks,
+        args.seeds,
+        detectors=args.detector,
+        sweep=parse_sweep(args.sweep),
+        sweep_env_ids=args.sweep_tasks,
+        sweep_seeds=args.sweep_seeds,
+        env_kwargs=parse_assignments(args.set),
+        out_dir=args.out,
+        force=args.force,
+        workers=args.workers,
+        make_plots=not args.no_plots,
+    )
+    print((result.out_dir / "report.md").read_text())
+    return 0
+
+
 def _cmd_tactile_strip(args: argparse.Namespace) -> int:
     from vt_gym.evaluation.strip import record_tactile_strip
 
@@ -249,6 +269,27 @@ def build_parser() -> argparse.ArgumentParser:
     cmp.add_argument("--out", type=Path, help="output folder (default results/compare-<timestamp>)")
     _add_run_options(cmp)
     cmp.set_defaults(func=_cmd_compare)
+
+    dr = sub.add_parser("detection-report",
+                        help="the paper's touch/slip detector (and plug-ins) against the simulator's slip ground truth")
+    dr.add_argument("--tasks", nargs="+", help="env ids or short names (default: the seven Table I tasks)")
+    dr.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="episode seeds per task (default 0 1 2)")
+    dr.add_argument("--detector", nargs="+", default=["flow"], metavar="NAME",
+                    help="plug-in detectors run alongside: flow | module:attr | none (default: flow); the paper's own "
+                         "is always scored")
+    dr.add_argument("--sweep", nargs="+", metavar="AXIS=V1,V2",
+                    help="one axis at a time around the defaults: tau_d_ini=0.005,0.02 noise=3.5,14 "
+                         "resolution=160x120 (default: tau_d_ini=0.005,0.01,0.02,0.04 noise=3.5,7,14 "
+                         "resolution=160x120,320x240); 'none' for no sweep")
+    dr.add_argument("--sweep-tasks", nargs="+", metavar="TASK",
+                    help="the sweep's tasks (default: rough and smooth connector, egg, black grape)")
+    dr.add_argument("--sweep-seeds", type=int, nargs="+", metavar="SEED", help="the sweep's seeds (default: the first)")
+    dr.add_argument("--out", type=Path, help="report folder (default results/detection-report-<timestamp>)")
+    dr.add_argument("--workers", type=int, help="worker processes (default: all cores; 0 = this process)")
+    dr.add_argument("--force", action="store_true", help="reuse an existing, non-empty report folder")
+    dr.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    _add_set(dr)
+    dr.set_defaults(func=_cmd_detection_report)
 
     st = sub.add_parser("tactile-strip", help="one baseline episode: left-sensor key frames as a PNG (and a video)")
     st.add_argument("--task", required=True, help="env id or short name")

@@ -9,12 +9,15 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from typing import TypeVar
 
 from vt_gym.evaluation.episode import EpisodeJob, EpisodeResult, limit_threads, run_episode
 
 BACKENDS = ("local", "ray")
+J = TypeVar("J")
+R = TypeVar("R")
 
 
 def run_jobs(jobs: Sequence[EpisodeJob], *, backend: str = "local", workers: int = 1) -> Iterator[EpisodeResult]:
@@ -32,9 +35,15 @@ def run_jobs(jobs: Sequence[EpisodeJob], *, backend: str = "local", workers: int
 
 
 def _run_pool(jobs: Sequence[EpisodeJob], workers: int) -> Iterator[EpisodeResult]:
+    return run_in_pool(run_episode, jobs, workers)
+
+
+def run_in_pool(function: Callable[[J], R], jobs: Sequence[J], workers: int) -> Iterator[R]:
+    """``function(job)`` for every job in a pool of ``workers`` spawned processes, yielded in completion order
+    (``function`` and the jobs must be picklable: a module-level function, plain data)."""
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=min(workers, len(jobs)) or 1, mp_context=ctx, initializer=limit_threads) as ex:
-        pending = {ex.submit(run_episode, job) for job in jobs}
+        pending = {ex.submit(function, job) for job in jobs}
         try:
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)

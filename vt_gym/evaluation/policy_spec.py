@@ -50,7 +50,7 @@ class PolicySpec:
             return ScriptedGrasp.from_env(env, **self.overrides)
         if self.kind == "sb3":
             return _load_sb3(self.target, self.algo)
-        obj = _import(self.target) if self.kind == "import" else self.target
+        obj = import_target(self.target) if self.kind == "import" else self.target
         if hasattr(obj, "from_env"):
             return obj.from_env(env, **self.overrides)
         if hasattr(obj, "predict") and not isinstance(obj, type):
@@ -88,7 +88,7 @@ def resolve_policy(
     if policy.endswith(".zip") or Path(policy).is_file():
         return _sb3_spec(Path(policy))
     if ":" in policy:
-        _import(policy)  # fail now, not in every worker
+        import_target(policy)  # fail now, not in every worker
         return PolicySpec("import", policy, name=policy, overrides=overrides)
     raise ValueError(
         f"policy {policy!r} is not recognised; allowed: {list(BUILTIN)}, a path to an SB3 model .zip, or "
@@ -153,16 +153,17 @@ def _load_sb3(path: str, algo: str) -> Any:
     return _MODEL_CACHE[key]
 
 
-def _import(target: str) -> Any:
+def import_target(target: str, what: str = "policy") -> Any:
+    """The object ``package.module:attribute`` names; a ValueError that names ``what`` and the target otherwise."""
     module_name, _, attr = target.partition(":")
     if not module_name or not attr:
-        raise ValueError(f"policy {target!r} must look like 'package.module:attribute'")
+        raise ValueError(f"{what} {target!r} must look like 'package.module:attribute'")
     try:
         obj: Any = importlib.import_module(module_name)
     except ImportError as exc:
-        raise ValueError(f"policy {target!r}: cannot import module {module_name!r} ({exc})") from None
+        raise ValueError(f"{what} {target!r}: cannot import module {module_name!r} ({exc})") from None
     for part in attr.split("."):
         if not hasattr(obj, part):
-            raise ValueError(f"policy {target!r}: module {module_name!r} has no attribute {attr!r}")
+            raise ValueError(f"{what} {target!r}: module {module_name!r} has no attribute {attr!r}")
         obj = getattr(obj, part)
     return obj

@@ -264,6 +264,9 @@ class PaperController:
         self.slip_count = 0
         self.touch_width_m: float | None = None
         self.touch_time_s: float | None = None
+        # Read-only records for scoring the detector (vt_gym.evaluation.detection_report); they change nothing here.
+        self.touch_steps: list[int | None] = [None] * n  # per sensor: the frame index at which it detected touch
+        self.slip_log: list[tuple[int, tuple[bool, ...]]] = []  # per slip: its frame index and which sensors fired
         self.k_s = 1.0
         self._tau_n: tuple[float, ...] | None = None
         self._calib_ref: list[np.ndarray] | None = None
@@ -296,6 +299,7 @@ class PaperController:
             return
         self.touch_width_m = None
         self.touch_time_s = None
+        self.touch_steps = [None] * len(self.sensor_keys)
         self.k_s = 1.0
         self._detectors = []
         self._touched = [False] * len(self.sensor_keys)
@@ -329,6 +333,16 @@ class PaperController:
         if not self._detectors:
             return (0.0,) * len(self.sensor_keys)
         return tuple(d.ratio for d in self._detectors)
+
+    @property
+    def references(self) -> tuple[np.ndarray, ...]:
+        """The detectors' current reference images per sensor (read-only views; empty before state 1 has finished).
+
+        The no-contact references from the end of state 1, the holding references from the end of each state 3: a
+        detector run alongside the controller on the same frames (vt_gym.evaluation.detector_plugins) takes them at
+        the same moments.
+        """
+        return tuple(d.reference for d in self._detectors)
 
     @property
     def segment_start(self) -> np.ndarray | None:
@@ -463,6 +477,8 @@ class PaperController:
         for i, (det, frame) in enumerate(zip(self._detectors, self._frames(obs))):
             if not self._touched[i]:
                 self._touched[i] = det.update(frame)
+                if self._touched[i]:
+                    self.touch_steps[i] = self.step_index
         if all(self._touched):
             self.touch_width_m = float(np.asarray(obs[_WIDTH_KEY]).reshape(-1)[0])
             self.touch_time_s = self.step_index * self.control_dt
@@ -505,6 +521,7 @@ class PaperController:
         slipped = [det.update(f) for det, f in zip(self._detectors, self._frames(obs))]
         if any(slipped):
             self.slip_count += 1
+            self.slip_log.append((self.step_index, tuple(slipped)))
             self._goto(ControllerState.REVERSE, this_frame=True)
             return None
         return self._move(self._motion_action)
