@@ -73,7 +73,8 @@ def test_detector_bench_times_real_updates(capsys):
 def test_vector_bench_steps_parallel_envs_and_compares_with_one():
     from vt_gym.bench.vector_bench import bench_vector, format_vector_bench
 
-    rows = bench_vector("vt_gym/LiftGlass-v0", n_envs=2, steps=30, tactile=True, tactile_size=(64, 48))
+    rows = bench_vector("vt_gym/LiftGlass-v0", n_envs=2, steps=30, tactile=True, tactile_size=(64, 48),
+                        warmup_steps=5)
     assert [row.kind for row in rows] == ["AsyncVectorEnv", "SubprocVecEnv", "HybridVecEnv"]
     for row in rows:
         assert row.n_envs == 2 and row.steps_per_s > 0.0 and row.single_steps_per_s > 0.0

@@ -40,9 +40,10 @@ class VectorBenchRow:
         return self.steps_per_s / self.single_steps_per_s
 
 
-def _steps_per_s(env: Any, n: int, steps: int, seed: int) -> float:
+def _steps_per_s(env: Any, n: int, steps: int, seed: int, warmup_steps: int) -> float:
     """Env steps per second of ``env`` (one env, a Gymnasium vector env or an SB3 VecEnv of ``n``) driven by one
-    exploring policy per env."""
+    exploring policy per env, after ``warmup_steps`` untimed steps (a spawned worker loads its compiled kernels on
+    its first contacts, about a second once per process)."""
     policies = [RandomExploration(seed=seed + i) for i in range(n)]
     sb3 = not isinstance(env, (gym.Env, gym.vector.VectorEnv))
 
@@ -55,12 +56,15 @@ def _steps_per_s(env: Any, n: int, steps: int, seed: int) -> float:
         env.reset()
     else:
         env.reset(seed=seed)
-    env.step(actions())  # warm up (first frames, caches)
+    def run(count: int) -> None:
+        for _ in range(count):
+            out = env.step(actions())
+            if n == 1 and (out[2] or out[3]):  # a vector env resets its envs itself
+                env.reset()
+
+    run(warmup_steps)
     t = time.perf_counter()
-    for _ in range(steps):
-        out = env.step(actions())
-        if n == 1 and (out[2] or out[3]):  # a vector env resets its envs itself
-            env.reset()
+    run(steps)
     return n * steps / (time.perf_counter() - t)
 
 
@@ -86,11 +90,11 @@ def _vector(kind: str, env_fn: Callable[[], gym.Env], n_envs: int) -> Any:
     raise ValueError(f"kind must be one of {', '.join(VECTOR_KINDS)}, got {kind!r}")
 
 
-def bench_vector(env_id: str, *, n_envs: int = 2, steps: int = 500, tactile: bool = True, seed: int = 0,
-                 kinds: tuple[str, ...] = VECTOR_KINDS,
-                 tactile_size: tuple[int, int] = (320, 240)) -> list[VectorBenchRow]:
+def bench_vector(env_id: str, *, n_envs: int = 2, steps: int = 1500, tactile: bool = True, seed: int = 0,
+                 kinds: tuple[str, ...] = VECTOR_KINDS, tactile_size: tuple[int, int] = (320, 240),
+                 warmup_steps: int = 300) -> list[VectorBenchRow]:
     """``steps`` vector steps of ``n_envs`` envs in each vector env of ``kinds``, against ``steps`` steps of one env
-    in this process."""
+    in this process, each after ``warmup_steps`` untimed steps."""
     if n_envs < 2:
         raise ValueError(f"n_envs must be at least 2 (it is compared with one env), got {n_envs}")
     unknown = [k for k in kinds if k not in VECTOR_KINDS]
@@ -99,14 +103,14 @@ def bench_vector(env_id: str, *, n_envs: int = 2, steps: int = 500, tactile: boo
     env_fn = functools.partial(_make_env, env_id, tactile, tactile_size)
     single = env_fn()
     try:
-        single_rate = _steps_per_s(single, 1, steps, seed)
+        single_rate = _steps_per_s(single, 1, steps, seed, warmup_steps)
     finally:
         single.close()
     rows = []
     for kind in kinds:
         vector = _vector(kind, env_fn, n_envs)
         try:
-            rate = _steps_per_s(vector, n_envs, steps, seed)
+            rate = _steps_per_s(vector, n_envs, steps, seed, warmup_steps)
         finally:
             vector.close()
         rows.append(VectorBenchRow(env_id, tactile, n_envs, rate, single_rate, kind, tactile_size))
