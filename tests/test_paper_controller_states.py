@@ -368,11 +368,30 @@ def test_tighten_spread_over_steps_needed_by_width_limit() -> None:
         ("motion_direction", (0.0, 0.0, 0.0), "motion_direction"),
         ("motion_direction", (1.0, 0.0), "motion_direction"),
         ("threshold_gain", float("nan"), "threshold_gain"),
+        ("tau_d_max", 0.005, "tau_d_max must be >= tau_d_ini"),
+        ("tau_d_max", float("nan"), "tau_d_max must be a finite number > 0.0 or inf"),
+        ("tau_d_max", -1.0, "tau_d_max"),
     ],
 )
 def test_out_of_range_parameters_are_named(key: str, value: Any, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         make_controller(**{key: value})
+
+
+def test_the_raised_threshold_stops_at_tau_d_max_and_inf_is_the_literal_doubling(holding: Recorder) -> None:
+    rec, ctrl = holding, holding.ctrl
+    for k_s, expected in ((2.0, 0.02), (4.0, 0.04), (8.0, 0.08), (64.0, 0.32), (2.0**10, 0.32)):
+        ctrl.k_s = k_s
+        assert ctrl.tau_d == pytest.approx(expected)
+    literal = make_controller(tau_d_max=float("inf"))
+    literal.k_s = 2.0**10
+    assert literal.tau_d == pytest.approx(0.01 * 2.0**10)
+    # a slip after the bound is reached: the detectors get the bounded threshold, not k_s * tau_d_ini
+    ctrl.k_s = 32.0
+    rec.world.shift[0] = 12
+    rec.run_until(in_state(S.REVERSE))
+    rec.run_until(in_state(S.MANIPULATE))
+    assert ctrl.k_s == 64.0 and all(d.tau_d == pytest.approx(0.32) for d in ctrl._detectors)
 
 
 def test_motion_direction_is_normalised() -> None:

@@ -18,10 +18,10 @@ RIGID = [
 
 
 def run_baseline(
-    env_id: str, seed: int, *, max_episode_steps: int | None = None, **controller
+    env_id: str, seed: int, *, max_episode_steps: int | None = None, env_kwargs: dict | None = None, **controller
 ) -> tuple[dict, PaperController]:
     kwargs = {} if max_episode_steps is None else {"max_episode_steps": max_episode_steps}
-    env = gym.make(env_id, **kwargs)
+    env = gym.make(env_id, **kwargs, **(env_kwargs or {}))
     try:
         obs, info = env.reset(seed=seed)
         policy = PaperController.from_env(env, **controller)
@@ -81,3 +81,16 @@ def test_without_threshold_doubling_slips_never_end():
     assert doubled["success"]
     assert not info["success"]
     assert policy.slip_count > 2 * doubled_policy.slip_count
+
+
+@pytest.mark.slow
+def test_the_bounded_threshold_keeps_a_slippery_rough_plug_in_hand_where_the_literal_doubling_drops_it():
+    """Issue 15's robustness case: at friction x0.7 the literal doubling reaches tau_d = 1.28 after 7 slips, sees no
+    more and lets the plug slide out; bounded at tau_d_max = 0.32 it keeps detecting and tightening and unplugs it."""
+    slippery = {"friction": 0.7}
+    literal, literal_policy = run_baseline("vt_gym/UnplugRoughConnector-v0", seed=3, env_kwargs=slippery,
+                                           tau_d_max=float("inf"))
+    assert literal["dropped"] and not literal["success"] and literal_policy.slip_count == 7, literal
+    bounded, bounded_policy = run_baseline("vt_gym/UnplugRoughConnector-v0", seed=3, env_kwargs=slippery)
+    assert bounded["success"] and not bounded["damaged"], bounded
+    assert bounded_policy.slip_count > 7 and bounded_policy.tau_d == pytest.approx(0.32)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import warnings
 from pathlib import Path
@@ -67,7 +68,7 @@ def parse_assignments(items: list[str] | None, option: str = "--set") -> dict[st
         try:
             value = json.loads(text)
         except json.JSONDecodeError:
-            value = {"True": True, "False": False, "None": None}.get(text, text)
+            value = {"True": True, "False": False, "None": None, "inf": math.inf}.get(text, text)
         out[key.strip()] = value
     return out
 

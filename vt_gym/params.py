@@ -58,17 +58,21 @@ def _real(value: Any) -> bool:
 
 @dataclasses.dataclass(frozen=True)
 class Number:
-    """A finite real in the interval; stored as float."""
+    """A finite real in the interval (or +inf where ``allow_inf``: no bound); stored as float."""
 
     low: float = -math.inf
     high: float = math.inf
     low_open: bool = False
     high_open: bool = False
+    allow_inf: bool = False
 
     def allowed(self) -> str:
-        return _numbers(self.low, self.high, self.low_open, self.high_open)
+        text = _numbers(self.low, self.high, self.low_open, self.high_open)
+        return f"{text} or inf" if self.allow_inf else text
 
     def accepts(self, value: Any) -> bool:
+        if self.allow_inf and _real(value) and value == math.inf:
+            return True
         if not _real(value) or not math.isfinite(value):
             return False
         above = value > self.low if self.low_open else value >= self.low
@@ -209,8 +213,8 @@ def _declare(constraint: Constraint, default: Any, flat_name: str | None) -> Any
 
 
 def number(default: float | None, low: float = -math.inf, high: float = math.inf, *, low_open: bool = False,
-           high_open: bool = False, flat_name: str | None = None) -> Any:
-    return _declare(Number(low, high, low_open, high_open), default, flat_name)
+           high_open: bool = False, allow_inf: bool = False, flat_name: str | None = None) -> Any:
+    return _declare(Number(low, high, low_open, high_open, allow_inf), default, flat_name)
 
 
 def integer(default: int | None, low: int, high: float = math.inf, *, whole_floats: bool = True,

@@ -8,8 +8,8 @@ the robot does. A plug-in detector only watches. :class:`DetectorMirror` gives e
   (slip detection);
 * the same references at the same moments: the no-contact references when state 1 ends (the plug-in is built then)
   and the holding references when each state 3 ends (``reset(reference)``), read from ``PaperController.references``;
-* the controller's threshold schedule: ``tau_d = k_s * tau_d_ini_of_the_plugin`` after each slip of the controller,
-  unless the plug-in says ``follows_gain = False``.
+* the controller's threshold schedule: ``tau_d = min(k_s, tau_d_max / tau_d_ini) * tau_d_ini_of_the_plugin`` after
+  each slip of the controller, unless the plug-in says ``follows_gain = False``.
 
 A plug-in is either
 
@@ -138,11 +138,13 @@ class _Plugin:
         self.detects_touch = self.record.detects_touch = all(
             getattr(d, "detects_touch", True) for d in self.detectors)
 
-    def hold(self, references: Sequence[np.ndarray], k_s: float) -> None:
+    def hold(self, references: Sequence[np.ndarray], k_s: float, bound_factor: float) -> None:
+        """New holding references; the controller's threshold schedule, ``min(k_s, bound_factor) * tau_d_ini`` of
+        the plug-in (``bound_factor`` = the controller's tau_d_max / tau_d_ini: the same number of raises)."""
         for det, ref, tau in zip(self.detectors, references, self.initial_tau_d):
             det.reset(np.asarray(ref))
             if getattr(det, "follows_gain", True):
-                det.tau_d = k_s * tau
+                det.tau_d = min(k_s, bound_factor) * tau
 
     def feed(self, step: int, frames: Sequence[np.ndarray], phase: str) -> None:
         sensors = len(frames)
@@ -208,7 +210,7 @@ class DetectorMirror:
                     plugin.build(ctrl.references, ctrl.tau_n, ctrl.tau_d_ini)
             elif state is ControllerState.MANIPULATE:  # state 3 just ended: the holding references
                 for plugin in self.plugins:
-                    plugin.hold(ctrl.references, ctrl.k_s)
+                    plugin.hold(ctrl.references, ctrl.k_s, ctrl.tau_d_max / ctrl.tau_d_ini)
         self.step += 1
 
     def records(self) -> list[PluginRecord]:

@@ -17,17 +17,17 @@ States (:class:`ControllerState`), one tactile frame per control step:
    started (skipped when the task has ``reverse_on_slip = False``, e.g. transport).
 6. TIGHTEN - lower the width target by ``tighten_step_m``, over as many steps as the
    per-step limit ``max_width_step_m`` needs.
-7. GAIN - ``k_s *= threshold_gain``; ``tau_d = k_s * tau_d_ini``; back to 3.
+7. GAIN - ``k_s *= threshold_gain``; ``tau_d = min(k_s * tau_d_ini, tau_d_max)``; back to 3.
 
 States 0-4 consume the frame they read and act on it; a change they decide takes effect
 from the next frame. States 5-7 need no frame: when they are done (or skipped) they hand
 over within the same control step. Each :attr:`PaperController.state_log` entry is the
 index of the first frame the new state handles, so several entries can share an index.
 
-Implemented literally, including a consequence the paper does not discuss: its Table I
-reports 11 slips on the rough connector, but ``tau_d = 0.01 * 2**n`` exceeds 1 after 7
-doublings and a change ratio (at most 1) can never reach it again, so with
-``tau_d_ini = 0.01`` this controller detects at most 7 slips per episode.
+One departure, bounded by a parameter: the paper's Table I reports 11 slips on the rough connector, but its doubling
+``tau_d = 0.01 * 2**n`` passes 1 after 7 slips, where a change ratio (at most 1) can never reach it, so the algorithm
+as written cannot detect its own 11. The threshold is therefore bounded, ``tau_d = min(k_s * tau_d_ini, tau_d_max)``,
+with ``tau_d_max = 0.32`` (baselines/paper_controller.toml says why); ``tau_d_max = inf`` is the literal algorithm.
 """
 
 from __future__ import annotations
@@ -113,6 +113,7 @@ class ControllerParams(Params):
     closing_speed_m_s: float = number(REQUIRED, 0.0, 1.7, low_open=True)
     tighten_step_m: float = number(REQUIRED, 0.0, 0.08)
     threshold_gain: float = number(REQUIRED, 0.0, 100.0, low_open=True)  # the paper's 2 doubles tau_d per slip
+    tau_d_max: float = number(REQUIRED, 0.0, low_open=True, allow_inf=True)  # inf: the paper's doubling unbounded
     reverse_tolerance_m: float = number(REQUIRED, 0.0, 0.1, low_open=True)
     settle_frames: int = integer(REQUIRED, 0, whole_floats=False)
     settle_tolerance_m: float = number(REQUIRED, 0.0, 0.01, low_open=True)
@@ -149,6 +150,7 @@ class PaperController:
         closing_speed_m_s: float = 0.0015,
         tighten_step_m: float = 0.001,
         threshold_gain: float = 2.0,
+        tau_d_max: float = 0.32,
         reverse_tolerance_m: float = 0.0002,
         settle_frames: int = 3,
         settle_tolerance_m: float = 5.0e-6,
@@ -159,11 +161,14 @@ class PaperController:
             motion_direction=motion_direction, motion_speed_m_s=motion_speed_m_s, reverse_on_slip=reverse_on_slip,
             tau_d_ini=tau_d_ini, noise_frames=noise_frames, reference_frames=reference_frames,
             closing_speed_m_s=closing_speed_m_s, tighten_step_m=tighten_step_m, threshold_gain=threshold_gain,
-            reverse_tolerance_m=reverse_tolerance_m, settle_frames=settle_frames,
+            tau_d_max=tau_d_max, reverse_tolerance_m=reverse_tolerance_m, settle_frames=settle_frames,
             settle_tolerance_m=settle_tolerance_m,
         )
         for f in fields(self.params):
             setattr(self, f.name, getattr(self.params, f.name))
+        if self.tau_d_max < self.tau_d_ini:
+            raise ValueError(f"tau_d_max must be >= tau_d_ini = {self.tau_d_ini:g} (it bounds the raised threshold), "
+                             f"got {self.tau_d_max:g}")
         self.motion_direction = np.asarray(self.params.motion_direction)
         self.sensor_keys = tuple(sensor_keys)
         if not self.sensor_keys or not all(
@@ -324,8 +329,8 @@ class PaperController:
 
     @property
     def tau_d(self) -> float:
-        """Current detection threshold ``k_s * tau_d_ini``."""
-        return self.k_s * self.tau_d_ini
+        """Current detection threshold ``min(k_s * tau_d_ini, tau_d_max)``."""
+        return min(self.k_s * self.tau_d_ini, self.tau_d_max)
 
     @property
     def ratios(self) -> tuple[float, ...]:
