@@ -368,7 +368,6 @@ def test_tighten_spread_over_steps_needed_by_width_limit() -> None:
         ("motion_direction", (0.0, 0.0, 0.0), "motion_direction"),
         ("motion_direction", (1.0, 0.0), "motion_direction"),
         ("threshold_gain", float("nan"), "threshold_gain"),
-        ("tau_d_max", 0.005, "tau_d_max must be >= tau_d_ini"),
         ("tau_d_max", float("nan"), "tau_d_max must be a finite number > 0.0 or inf"),
         ("tau_d_max", -1.0, "tau_d_max"),
     ],

@@ -63,7 +63,7 @@ def _constraint(spec: TaskSpec, name: str) -> Constraint:
 def _bad_values(constraint: Constraint) -> list[Any]:
     """Values the constraint must refuse: the kinds of mistake a new user makes."""
     if isinstance(constraint, Number):
-        bad: list[Any] = [math.nan, math.inf, "1"]
+        bad: list[Any] = [math.nan, "1", *([] if constraint.allow_inf else [math.inf])]
         if math.isfinite(constraint.low):
             bad.append(constraint.low if constraint.low_open else constraint.low - 1.0)
         if math.isfinite(constraint.high):
@@ -93,6 +93,8 @@ def _range_ends(constraint: Constraint) -> dict[str, Any]:
             ends["low"] = math.nextafter(constraint.low, math.inf) if constraint.low_open else constraint.low
         if math.isfinite(constraint.high):
             ends["high"] = constraint.high
+        if constraint.allow_inf:
+            ends["inf (no bound)"] = math.inf
         return ends
     if isinstance(constraint, Integer):
         ends = {"low": constraint.low}

@@ -147,6 +147,8 @@ class TaskSpec(Params):
     tactile: dict[str, Any] = field(default_factory=dict)
     source: str = text("")
     pipeline: PipelineSpec | None = None  # only for kind "pick_from_bunch"
+    randomize: dict[str, Any] = field(default_factory=dict)  # [randomize]: factor ranges per object parameter (the
+    # env validates them: vt_gym.environment.randomization)
     tactile_spec: TactileSpec = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -258,6 +260,7 @@ def load_task(name_or_path: str | Path) -> TaskSpec:
             tactile=dict(raw.get("tactile", {})),
             source=str(path),
             pipeline=build_dataclass(PipelineSpec, raw["pipeline"], "pipeline") if "pipeline" in raw else None,
+            randomize=dict(raw.get("randomize", {})),
         )
     except KeyError as missing:
         raise ValueError(f"task spec {path} lacks the required key {missing}") from None

@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from vt_gym.environment.randomization import Randomization
 from vt_gym.environment.task import Task
 from vt_gym.sim.contact_truth import ContactTruth
 from vt_gym.sim.objects_base import ObjectStatus
@@ -53,7 +54,9 @@ class TactileManipulationEnv(gym.Env):
     def __init__(self, task: str | TaskSpec = "lift_egg", render_mode: str | None = None,
                  grasp_sampler: Any = None, **overrides: Any) -> None:
         spec = task if isinstance(task, TaskSpec) else load_task(task)
+        randomize = overrides.pop("randomize", None)
         spec = spec.with_overrides(**overrides)
+        self.randomization = Randomization.create(spec, randomize)
         self.task = make_task(spec, **({} if grasp_sampler is None else {"grasp_sampler": grasp_sampler}))
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
@@ -99,7 +102,7 @@ class TactileManipulationEnv(gym.Env):
         super().reset(seed=seed)
         self._check_open()
         scene = self.scene
-        scene.load(self.task.make_object, self.np_random)
+        self._randomized = self._load_world()
         self._t = 0.0
         events = self.task.initialize_episode(scene, self.np_random)
         self.sensors = self._make_sensors() if self._tactile_enabled else []
@@ -110,6 +113,21 @@ class TactileManipulationEnv(gym.Env):
         self._contact_truth = ContactTruth(self.task.spec.contact_truth, self.control_dt)
         self._contact_truth.update(scene, self._t, bool(unstable_cause))
         return obs, self._info(status, unstable_cause, events, overridden=False)
+
+    def _load_world(self) -> dict[str, float]:
+        """The episode's world; with domain randomisation, its object's drawn parameter values (else empty)."""
+        scene = self.scene
+        if self.randomization is None:
+            scene.load(self.task.make_object, self.np_random)
+            return {}
+        values = self.randomization.draw(self.np_random)
+        if scene.robot is None:
+            # The world first as every env builds it, with a throwaway rng: every randomised episode then spawns its
+            # object into the same world, whatever came before (the same episode from a fresh or a reused env).
+            scene.load(self.task.make_object, np.random.default_rng(0), same_object=False)
+        spec = self.task.spec.with_overrides(**values)
+        scene.load(spec.make_object, self.np_random, same_object=False)
+        return values
 
     def _make_sensors(self) -> list:
         """The episode's two DIGITs, each with a new noise seed: the last episode's restarted while the robot they
@@ -218,6 +236,7 @@ class TactileManipulationEnv(gym.Env):
             "events": events,
             "action_overridden": overridden,
             "contact_truth": self._contact_truth.info(),
+            "randomized": dict(self._randomized),
         }
         info.update(self.task.info(scene, status))
         return info

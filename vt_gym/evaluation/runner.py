@@ -243,11 +243,11 @@ def _task_parameters(env_id: str, env_kwargs: Mapping[str, Any]) -> dict[str, An
     """Every physical parameter the episodes ran with (spec file plus overrides), for reproducing the run."""
     import gymnasium as gym
 
-    from vt_gym.evaluation.selection import GYM_MAKE_KWARGS
+    from vt_gym.evaluation.selection import NON_SPEC_KWARGS
     from vt_gym.tasks import load_task
 
     task = (gym.spec(env_id).kwargs or {}).get("task")
     if task is None:
         return {}
-    spec = load_task(task).with_overrides(**{k: v for k, v in env_kwargs.items() if k not in GYM_MAKE_KWARGS})
+    spec = load_task(task).with_overrides(**{k: v for k, v in env_kwargs.items() if k not in NON_SPEC_KWARGS})
     return dataclasses.asdict(spec)

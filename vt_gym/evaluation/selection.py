@@ -15,6 +15,8 @@ import gymnasium as gym
 from vt_gym.evaluation.paper import DEFAULT_ENV_IDS
 
 GYM_MAKE_KWARGS = ("max_episode_steps",)  # handled by gym.make itself, not by the env
+# gym.make kwargs that are not task spec parameters: gym.make's own and the env's options (domain randomisation)
+NON_SPEC_KWARGS = (*GYM_MAKE_KWARGS, "randomize")
 
 
 def registered_ids() -> list[str]:
@@ -60,7 +62,7 @@ def check_env_kwargs(env_id: str, env_kwargs: Mapping[str, Any]) -> None:
     """Raise the env's own error (naming the key and the allowed names) now rather than in every worker."""
     from vt_gym.tasks import load_task
 
-    task_kwargs = {k: v for k, v in env_kwargs.items() if k not in GYM_MAKE_KWARGS}
+    task_kwargs = {k: v for k, v in env_kwargs.items() if k not in NON_SPEC_KWARGS}
     steps = env_kwargs.get("max_episode_steps")
     if steps is not None and (not isinstance(steps, int) or isinstance(steps, bool) or steps < 1):
         raise ValueError(f"max_episode_steps must be a positive integer, got {steps!r}")
@@ -69,6 +71,12 @@ def check_env_kwargs(env_id: str, env_kwargs: Mapping[str, Any]) -> None:
     if task is None:  # not one of ours: let gym.make validate in the worker
         return
     try:
-        load_task(task).with_overrides(**task_kwargs)
+        spec = load_task(task).with_overrides(**task_kwargs)
     except TypeError as exc:  # unknown key: add the gym.make-level names to the allowed list
-        raise ValueError(f"{exc}; or one of {list(GYM_MAKE_KWARGS)}") from None
+        raise ValueError(f"{exc}; or one of {list(NON_SPEC_KWARGS)}") from None
+    from vt_gym.environment.randomization import Randomization
+
+    try:
+        Randomization.create(spec, env_kwargs.get("randomize"))
+    except TypeError as exc:
+        raise ValueError(str(exc)) from None

@@ -91,8 +91,8 @@ def _control_dt(env_id: str, env_kwargs: Mapping[str, Any]) -> float:
     """One video frame per control step (= one tactile frame), from the task spec with its overrides."""
     import gymnasium as gym
 
-    from vt_gym.evaluation.selection import GYM_MAKE_KWARGS
+    from vt_gym.evaluation.selection import NON_SPEC_KWARGS
     from vt_gym.tasks import load_task
 
     task = load_task(gym.spec(env_id).kwargs["task"])
-    return task.with_overrides(**{k: v for k, v in env_kwargs.items() if k not in GYM_MAKE_KWARGS}).control_dt
+    return task.with_overrides(**{k: v for k, v in env_kwargs.items() if k not in NON_SPEC_KWARGS}).control_dt

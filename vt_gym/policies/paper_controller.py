@@ -166,9 +166,6 @@ class PaperController:
         )
         for f in fields(self.params):
             setattr(self, f.name, getattr(self.params, f.name))
-        if self.tau_d_max < self.tau_d_ini:
-            raise ValueError(f"tau_d_max must be >= tau_d_ini = {self.tau_d_ini:g} (it bounds the raised threshold), "
-                             f"got {self.tau_d_max:g}")
         self.motion_direction = np.asarray(self.params.motion_direction)
         self.sensor_keys = tuple(sensor_keys)
         if not self.sensor_keys or not all(

@@ -59,6 +59,20 @@ class _RigidObject:
     def rearm(self) -> None:
         """Undo what an episode changed beyond the bodies' states, after the scene restored the settled world."""
 
+    def despawn(self) -> None:
+        """Remove the object, its support and its constraint (a randomised episode spawns another object)."""
+        client = getattr(self, "client", None)
+        if client is None:
+            return
+        hold = getattr(self, "_hold_cid", None)
+        if hold is not None:
+            client.removeConstraint(hold)
+            self._hold_cid = None
+        for body in (self.body_id, getattr(self, "socket_id", -1), getattr(self, "cup_id", -1)):
+            if body >= 0:
+                client.removeBody(body)
+        self.body_id = -1
+
     def mark_rest(self) -> None:
         """Take the current pose as the rest pose events are measured from (called after settling)."""
         self._last_pose = None  # the pose of the last substep, once there is one

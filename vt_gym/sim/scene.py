@@ -54,7 +54,8 @@ class Scene:
         self._closed = False
 
     # ------------------------------------------------------------------ building
-    def load(self, make_object: Callable[[], SceneObject], rng: np.random.Generator) -> None:
+    def load(self, make_object: Callable[[], SceneObject], rng: np.random.Generator, *,
+             same_object: bool = True) -> None:
         """The world of a new episode: the task's object spawned and settled beside the robot, which the task places
         afterwards. Whatever the env's earlier episodes did, the world is the one a fresh env starts from.
 
@@ -62,27 +63,31 @@ class Scene:
         and either restore the saved settled world (``_restore``: a ``restorable`` object, the rigid ones) or spawn
         and settle a new object beside the parked robot (``_respawn``: soft bodies, which restoreState cannot
         restore, and rng-drawn layouts). Either way the episode is bit-identical to a fresh env's
-        (tests/test_determinism.py, tests/test_resets.py).
+        (tests/test_determinism.py, tests/test_resets.py). ``same_object=False`` (an object whose parameters differ
+        from the last episode's: domain randomisation) never restores: the object is always spawned anew.
         """
         self._hooks = []
         self.unstable_cause = ""
+        if not same_object and self._settled_state is not None:
+            self.client.removeState(self._settled_state)
+            self._settled_state = None
         # Whether this episode's world is the last one's restored: the same bodies under the same ids.
         self.restored = self._settled_state is not None
         if self.restored:
             self._restore()
         elif self.robot is None:
-            self._build(make_object(), rng)
+            self._build(make_object(), rng, snapshot=same_object)
         else:
             self._respawn(make_object(), rng)
 
-    def _build(self, obj: SceneObject, rng: np.random.Generator) -> None:
+    def _build(self, obj: SceneObject, rng: np.random.Generator, snapshot: bool = True) -> None:
         """Plane, object, 0.25 s of settling, then the robot (a URDF load of 25-75 ms, without or with its visual
         meshes); the settled world saved if the object is restorable."""
         build_world(self.client, self.physics)
         self._spawn(obj, rng)
         self.robot = PandaDigit(self.client, self.robot_params, self.physics.time_step_s, visuals=self.robot_visuals)
         self._weights = self._weights_as_forces()
-        if obj.restorable:
+        if obj.restorable and snapshot:
             self._settled_state = self._save_state()
             self._flush_contacts = not self.client.getContactPoints()
 
