@@ -113,6 +113,27 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from vt_gym.evaluation.sweep import parse_points, sweep
+
+    result = sweep(
+        args.tasks,
+        parse_points(args.vary or (), args.values or ()),
+        seeds=args.seeds,
+        repetitions=args.repetitions,
+        seed=args.seed,
+        policy=args.policy,
+        workers=args.workers,
+        env_kwargs=parse_assignments(args.set),
+        policy_kwargs=parse_assignments(args.policy_set, "--policy-set"),
+        out_dir=args.out,
+        make_plots=not args.no_plots,
+    )
+    print((result.out_dir / "sweep.md").read_text())
+    print(f"{len(result.ran)} runs made now, the others read back; results in {result.out_dir}")
+    return 0
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
     from vt_gym.evaluation.runner import default_out_dir
     from vt_gym.evaluation.training import train
@@ -248,6 +269,25 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--policy-set", action="append", metavar="KEY=VALUE", help="policy parameter, e.g. tau_d_ini=0.02")
     ev.add_argument("--no-plots", action="store_true", help="skip the PNG plots and tactile strips")
     ev.set_defaults(func=_cmd_evaluate)
+
+    sw = sub.add_parser("sweep", help="robustness study: vary one task parameter at a time, evaluate at each value "
+                                      "(resumable: rerun the same command to finish it)")
+    sw.add_argument("--vary", nargs="+", metavar="NAME=F1,F2,...",
+                    help="factors on each task's own value, e.g. friction=0.7,1.0,1.3")
+    sw.add_argument("--values", nargs="+", metavar="NAME=V1,V2,...",
+                    help="absolute values, e.g. tactile_noise_std=3,7,12")
+    sw.add_argument("--policy", default="baseline", help="baseline | scripted | PATH.zip (SB3) | module:attr")
+    sw.add_argument("--tasks", nargs="+", help="env ids or short names (default: the Table I tasks and the bunch)")
+    sw.add_argument("--repetitions", type=int, default=2, help="episodes per task and value (seeds seed, seed+1)")
+    sw.add_argument("--seed", type=int, default=100, help="first seed (default 100: seeds no test uses)")
+    sw.add_argument("--seeds", type=int, nargs="+", help="explicit seeds (overrides --seed/--repetitions)")
+    sw.add_argument("--workers", type=int, help="worker processes (default: all cores; 0 = this process)")
+    sw.add_argument("--out", type=Path, help="sweep folder (default results/sweep-<timestamp>); the same folder "
+                                             "resumes the same sweep")
+    sw.add_argument("--policy-set", action="append", metavar="KEY=VALUE", help="policy parameter")
+    sw.add_argument("--no-plots", action="store_true", help="skip sweep.png")
+    _add_set(sw)
+    sw.set_defaults(func=_cmd_sweep)
 
     tr = sub.add_parser("train", help="train an SB3 agent (MultiInputPolicy) on one task")
     tr.add_argument("--task", required=True, help="env id or short name, e.g. LiftGlass")

@@ -35,7 +35,7 @@ class Randomization:
         ranges = {**spec.randomize, **(ranges or {})}
         if not ranges:
             return None
-        allowed = _scalable_names(spec)
+        allowed = object_values(spec)
         checked: dict[str, tuple[float, float]] = {}
         base: dict[str, float] = {}
         for name in sorted(ranges):
@@ -68,7 +68,7 @@ def _factor_range(name: str, value: Any) -> tuple[float, float]:
     return low, high
 
 
-def _scalable_names(spec: TaskSpec) -> dict[str, float]:
+def object_values(spec: TaskSpec) -> dict[str, float]:
     """The object's real-valued parameters and their values in this spec (defaults resolved by the object)."""
     obj = spec.make_object()
     holders = [spec.object_params, getattr(obj, "params", None), obj, getattr(obj, "fem_params", None)]
