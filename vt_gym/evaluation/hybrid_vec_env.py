@@ -136,8 +136,8 @@ class HybridVecEnv(VecEnv):
     """Env 0 in this process (a ``DummyVecEnv``), envs 1..n-1 in worker processes, each pinned to a CPU.
 
     ``start_method``: multiprocessing's ('spawn' gives each worker a fresh PyBullet; None: the platform's default).
-    ``pin_cpus``: pin worker ``i`` to the ``i``-th usable CPU (round robin); the training process stays unpinned so
-    that the policy's updates still use every core.
+    ``pin_cpus``: pin worker ``i`` to the ``i``-th usable CPU (round robin; Linux only, elsewhere ignored); the
+    training process stays unpinned so that the policy's updates still use every core.
     """
 
     def __init__(self, env_fns: Sequence[Callable[[], gym.Env]], start_method: str | None = None,
@@ -147,7 +147,8 @@ class HybridVecEnv(VecEnv):
         self.local = DummyVecEnv(list(env_fns[:1]))
         self._layout = _ObservationLayout(self.local.observation_space)
         ctx = mp.get_context(start_method)
-        cpus = sorted(os.sched_getaffinity(0))
+        pin_cpus = pin_cpus and hasattr(os, "sched_setaffinity")  # Linux only (not macOS, not Windows)
+        cpus = sorted(os.sched_getaffinity(0)) if pin_cpus else []
         self._conns: list[Any] = []
         self._processes: list[Any] = []
         self._views: list[tuple[dict, dict]] = []
