@@ -57,3 +57,6 @@ def test_an_unknown_parameter_is_refused_before_anything_is_written(tmp_path: Pa
     with pytest.raises(SystemExit):
         main(argv)
     assert "unknown parameter 'frictio'" in capsys.readouterr().err and not out.exists()
+    with pytest.raises(SystemExit):  # an absolute value outside the parameter's range, likewise
+        main(["sweep", "--tasks", "LiftGlass", "--values", "friction=-1", "--workers", "0", "--out", str(out)])
+    assert "friction" in capsys.readouterr().err and not out.exists()

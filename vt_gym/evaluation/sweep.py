@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from vt_gym.evaluation.runner import default_out_dir, episode_seeds, evaluate
-from vt_gym.evaluation.selection import select_env_ids
+from vt_gym.evaluation.selection import check_env_kwargs, select_env_ids
 
 SWEEP_CONFIG = "sweep_config.json"
 COLUMNS = ("parameter", "setting", "env_id", "value", "episodes", "success_rate", "damage_rate", "slips_mean",
@@ -103,9 +103,9 @@ def sweep(env_ids: Sequence[str] | None, points: Sequence[SweepPoint], *, seeds:
     point; by default on seeds 100 and 101, which no test uses."""
     env_ids, _ = select_env_ids(env_ids)
     run_seeds = episode_seeds(seed, repetitions, seeds)
-    for point in points:  # every task knows every parameter, before anything runs
+    for point in points:  # every task accepts every value, before anything is written
         for env_id in env_ids:
-            point.value_for(env_id)
+            check_env_kwargs(env_id, {**(env_kwargs or {}), point.parameter: point.value_for(env_id)})
     out = Path(out_dir) if out_dir is not None else default_out_dir("sweep")
     config = {"env_ids": list(env_ids), "seeds": run_seeds, "policy": policy, "env_kwargs": dict(env_kwargs or {}),
               "policy_kwargs": dict(policy_kwargs or {}), "points": [p.label for p in points]}
