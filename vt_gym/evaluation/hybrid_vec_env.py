@@ -149,10 +149,6 @@ class HybridVecEnv(VecEnv):
         ctx = mp.get_context(start_method)
         pin_cpus = pin_cpus and hasattr(os, "sched_setaffinity")  # Linux only (not macOS, not Windows)
         cpus = sorted(os.sched_getaffinity(0)) if pin_cpus else []
-        # While env 0 steps, this process keeps to CPU 0 (else Linux may wake it on a worker's CPU, which the pinned
-        # worker then waits for); between steps it has every CPU again, for the policy's updates.
-        self._step_cpus = {cpus[0]} if pin_cpus and len(env_fns) > 1 else None
-        self._all_cpus = set(cpus)
         self._conns: list[Any] = []
         self._processes: list[Any] = []
         self._views: list[tuple[dict, dict]] = []
@@ -186,8 +182,6 @@ class HybridVecEnv(VecEnv):
         return _concat(observations)
 
     def step_async(self, actions: np.ndarray) -> None:
-        if self._step_cpus is not None:
-            os.sched_setaffinity(0, self._step_cpus)
         for i, conn in enumerate(self._conns, start=1):
             conn.send(("step", actions[i]))
         self.local.step_async(actions[:1])
@@ -207,8 +201,6 @@ class HybridVecEnv(VecEnv):
             dones.append(done)
             infos.append(info)
         self.reset_infos[0] = self.local.reset_infos[0]
-        if self._step_cpus is not None:
-            os.sched_setaffinity(0, self._all_cpus)
         return _concat(observations), np.array(rewards, np.float32), np.array(dones, bool), infos
 
     @staticmethod
