@@ -17,6 +17,7 @@ from typing import Any
 
 from vt_gym.evaluation.policy_spec import PolicySpec, resolve_policy
 from vt_gym.evaluation.runner import EvaluationResult, evaluate, prepare_out_dir
+from vt_gym.evaluation.selection import short_name
 from vt_gym.evaluation.stats import t_interval, wilson_interval
 
 RATES = (("success_rate", "success"), ("damage_rate", "damaged"))
@@ -170,7 +171,7 @@ def comparison_plot(rows: Sequence[Mapping[str, Any]], name_a: str, name_b: str,
             hi = np.array([r[f"{side}_ci_high"] for r in sel], dtype=float)
             err = np.nan_to_num(np.vstack([v - lo, hi - v]))
             ax.bar(x + offset, np.nan_to_num(v), 0.4, yerr=np.clip(err, 0, None), capsize=3, label=label)
-        ax.set_xticks(x, [r["task"].split("/")[-1].removesuffix("-v0") for r in sel], rotation=25, ha="right")
+        ax.set_xticks(x, [short_name(r["task"]) for r in sel], rotation=25, ha="right")
         ax.tick_params(axis="x", labelsize=7)
         ax.set_title(metric, fontsize=9)
     for ax in np.ravel(axes)[len(metrics) :]:

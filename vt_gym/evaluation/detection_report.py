@@ -38,7 +38,7 @@ from vt_gym.evaluation.detector_plugins import DetectorSpec, resolve_detector
 from vt_gym.evaluation.progress import Progress
 from vt_gym.evaluation.report import write_jsonl, write_jsonl_line
 from vt_gym.evaluation.runner import default_out_dir, prepare_out_dir
-from vt_gym.evaluation.selection import check_env_kwargs, normalize_env_id
+from vt_gym.evaluation.selection import check_env_kwargs, normalize_env_id, short_name
 
 __all__ = ["DEFAULT_SWEEP", "DEFAULT_SWEEP_TASKS", "DEFAULT_TASKS", "DetectionReport", "SweepPoint",
            "detection_report", "parse_sweep", "sweep_points"]
@@ -240,7 +240,7 @@ def detection_report(
         for record in _run(jobs, workers):
             records.append(record)
             write_jsonl_line(live, record)
-            bar.update(f"{_short(record['env_id'])} seed {record['seed']} {record['point']}: "
+            bar.update(f"{short_name(record['env_id'])} seed {record['seed']} {record['point']}: "
                        f"{record['controller']['slip_count']} slips, {record['wall_time_s']:.0f} s")
     records.sort(key=lambda r: r["index"])
     write_jsonl(out / "episodes.jsonl", records)
@@ -262,7 +262,7 @@ def detection_report(
         for r in records:
             if r["point"] == "default" and r["env_id"] not in shown:
                 shown.add(r["env_id"])
-                detection_plots.timeline_plot(r, plot_dir / f"timeline_{_short(r['env_id'])}.png")
+                detection_plots.timeline_plot(r, plot_dir / f"timeline_{short_name(r['env_id'])}.png")
         if sweep_rows:
             detection_plots.sweep_plot(sweep_rows, plot_dir / "sweep_precision_recall.png", _defaults(sweep_ids[0]))
     if progress:
@@ -291,8 +291,6 @@ def _run(jobs: Sequence[DetectionJob], workers: int) -> Iterator[dict[str, Any]]
     yield from run_in_pool(run_detection_episode, jobs, workers)
 
 
-def _short(env_id: str) -> str:
-    return env_id.split("/")[-1].removesuffix("-v0")
 
 
 def _markdown(rows: Sequence[Mapping[str, Any]], sweep_rows: Sequence[Mapping[str, Any]],
@@ -331,8 +329,8 @@ def _markdown(rows: Sequence[Mapping[str, Any]], sweep_rows: Sequence[Mapping[st
     ]
     if sweep_rows:
         lines += [
-            f"## Sweep (one parameter at a time; {', '.join(_short(e) for e in sweep_ids)}, seeds {list(sweep_seeds)}, "
-            "pooled)",
+            f"## Sweep (one parameter at a time; {', '.join(short_name(e) for e in sweep_ids)}, "
+            f"seeds {list(sweep_seeds)}, pooled)",
             "",
             "The controller runs with the point's parameters, so its own episodes (when and how often it reacts) "
             "change with them; the flow plug-in keeps its own threshold.",

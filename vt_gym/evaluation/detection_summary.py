@@ -30,6 +30,7 @@ from vt_gym.evaluation.detection_scoring import (
     scored_intervals,
     true_intervals,
 )
+from vt_gym.evaluation.selection import short_name
 
 __all__ = ["ROW_FIELDS", "DetectorTrace", "detector_traces", "pooled", "replica_agrees", "score_episode", "summarize",
            "summary_markdown", "sweep_markdown", "write_rows_csv"]
@@ -236,8 +237,6 @@ def _ms(median: Any, p90: Any) -> str:
     return f"{median:.0f} / {p90:.0f}"
 
 
-def _short(env_id: str) -> str:
-    return env_id.split("/")[-1].removesuffix("-v0")
 
 
 def summary_markdown(rows: Sequence[Mapping[str, Any]], *, point: str = "default") -> list[str]:
@@ -253,7 +252,8 @@ def summary_markdown(rows: Sequence[Mapping[str, Any]], *, point: str = "default
         touch = "-" if r["false_touches"] is None else f"{r['false_touches']} / {r['missed_touches']} of " \
                                                       f"{r['touch_fingers']}"
         lines.append(
-            f"| {_short(r['env_id'])} | {r['detector']} | {r['true_slips']} | {r['tp']} | {r['fp']} | {r['misses']} "
+            f"| {short_name(r['env_id'])} | {r['detector']} | {r['true_slips']} | {r['tp']} | {r['fp']} "
+            f"| {r['misses']} "
             f"| {_num(r['precision'])} | {_num(r['recall'])} | {_num(r['f1'])} "
             f"| {_ms(r['latency_median_ms'], r['latency_p90_ms'])} "
             f"| {_ms(r['touch_latency_median_ms'], r['touch_latency_p90_ms'])} | {touch} |")
@@ -272,7 +272,7 @@ def pooled(records: Sequence[Mapping[str, Any]], env_ids: Sequence[str], seeds: 
         names = list(dict.fromkeys(name for r in eps for name in detector_traces(r)))
         for name in names:
             scores = [score_episode(r, detector_traces(r)[name], **score_kwargs) for r in eps]
-            row = _row(point, "+".join(_short(e) for e in env_ids), name, eps, scores)
+            row = _row(point, "+".join(short_name(e) for e in env_ids), name, eps, scores)
             out.append(row)
     return out
 

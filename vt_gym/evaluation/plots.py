@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from vt_gym.evaluation.selection import short_name
+
 # Paper Fig. 4: manipulation on light red, a slip starts a yellow block; the other states' colours are ours, chosen
 # so that no two states look alike (tests/test_evaluation.py checks their distance in RGB).
 STATE_STYLE = {
@@ -69,7 +71,7 @@ def force_trace_plot(record: Mapping[str, Any], path: Path) -> Path:
 def sim_vs_paper_bars(rows: Sequence[Mapping[str, Any]], metric: str, ylabel: str, path: Path) -> Path:
     """Grouped bars per task: our mean +- std next to the paper's (``<metric>_mean/_std/_paper_mean/_paper_std``)."""
     plt = _pyplot()
-    names = [r["env_id"].split("/")[-1].removesuffix("-v0") for r in rows]
+    names = [short_name(r["env_id"]) for r in rows]
     x = np.arange(len(rows))
 
     def col(key: str) -> np.ndarray:

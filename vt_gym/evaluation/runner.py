@@ -27,7 +27,7 @@ from vt_gym.evaluation.paper import load_table1
 from vt_gym.evaluation.policy_spec import PolicySpec, resolve_policy
 from vt_gym.evaluation.progress import Progress
 from vt_gym.evaluation.report import summarize, summary_markdown, write_jsonl, write_jsonl_line, write_summary_csv
-from vt_gym.evaluation.selection import check_env_kwargs, select_env_ids
+from vt_gym.evaluation.selection import check_env_kwargs, select_env_ids, short_name
 
 OUTPUT_FILES = ("episodes.jsonl", "summary.csv", "summary.md", "config.json")
 
@@ -135,12 +135,12 @@ def evaluate(
     ):
         for res in run_jobs(jobs, backend=backend, workers=workers):
             if res.strip and make_plots:
-                name = _short(res.record["env_id"])
+                name = short_name(res.record["env_id"])
                 plots.tactile_strip(
                     res.strip, plot_dir / f"strip_{name}.png", title=f"{name} seed {res.record['seed']}"
                 )
             if res.grasp_plans and make_plots:  # PickGrapeFromBunch-v0: the point cloud and grasps of each berry
-                name = _short(res.record["env_id"])
+                name = short_name(res.record["env_id"])
                 for k, plan in enumerate(res.grasp_plans):
                     plots.grasp_plan_plot(
                         plan, plot_dir / f"grasps_{name}_{k + 1}.png",
@@ -186,8 +186,6 @@ def _workers_text(workers: int, backend: str) -> str:
     return "in this process" if workers == 0 and backend == "local" else f"{workers} {backend} workers"
 
 
-def _short(env_id: str) -> str:
-    return env_id.split("/")[-1].removesuffix("-v0")
 
 
 def _one_line(r: Mapping[str, Any]) -> str:
@@ -195,7 +193,7 @@ def _one_line(r: Mapping[str, Any]) -> str:
         "success" if r["success"] else ("damaged" if r["damaged"] else ("truncated" if r["truncated"] else "fail"))
     )
     sim, rtf = r["simulated_s"], r["real_time_factor"]
-    return f"{_short(r['env_id'])} seed {r['seed']}: {outcome}, {sim:.1f} s sim, RTF {rtf:.2f}"
+    return f"{short_name(r['env_id'])} seed {r['seed']}: {outcome}, {sim:.1f} s sim, RTF {rtf:.2f}"
 
 
 def _write_plots(plot_dir: Path, records: Sequence[Mapping[str, Any]], rows: Sequence[Mapping[str, Any]]) -> None:
@@ -203,7 +201,7 @@ def _write_plots(plot_dir: Path, records: Sequence[Mapping[str, Any]], rows: Seq
     for r in records:
         if r["env_id"] not in shown:
             shown.add(r["env_id"])
-            plots.force_trace_plot(r, plot_dir / f"force_{_short(r['env_id'])}.png")
+            plots.force_trace_plot(r, plot_dir / f"force_{short_name(r['env_id'])}.png")
     plots.sim_vs_paper_bars(rows, "slips", "# slips", plot_dir / "slips.png")
     plots.sim_vs_paper_bars(rows, "compression_pct", "% compression", plot_dir / "compression.png")
     plots.sim_vs_paper_bars(rows, "duration_s", "duration [s]", plot_dir / "duration.png")

@@ -19,6 +19,11 @@ GYM_MAKE_KWARGS = ("max_episode_steps",)  # handled by gym.make itself, not by t
 NON_SPEC_KWARGS = (*GYM_MAKE_KWARGS, "randomize")
 
 
+def short_name(env_id: str) -> str:
+    """``vt_gym/LiftEgg-v0`` -> ``LiftEgg``: the name tables, plots and file names use."""
+    return env_id.split("/")[-1].removesuffix("-v0")
+
+
 def registered_ids() -> list[str]:
     import vt_gym
 

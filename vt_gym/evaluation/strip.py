@@ -16,7 +16,7 @@ import numpy as np
 from vt_gym.evaluation.episode import EpisodeJob, run_episode
 from vt_gym.evaluation.plots import tactile_strip
 from vt_gym.evaluation.policy_spec import resolve_policy
-from vt_gym.evaluation.selection import check_env_kwargs, normalize_env_id
+from vt_gym.evaluation.selection import check_env_kwargs, normalize_env_id, short_name
 
 VIDEO_CODECS = {".mp4": "mp4v", ".avi": "MJPG"}
 
@@ -82,7 +82,7 @@ def record_tactile_strip(
             sink.close()
     if not result.strip:
         raise ValueError(f"{env_id} produced no tactile frames (is tactile_enabled false?)")
-    short = env_id.split("/")[-1].removesuffix("-v0")
+    short = short_name(env_id)
     tactile_strip(result.strip, png, title=f"{short} seed {seed} ({spec.name})")
     return StripResult(png, Path(video) if video else None, result.record)
 

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from vt_gym.evaluation.runner import default_out_dir, episode_seeds, evaluate
-from vt_gym.evaluation.selection import check_env_kwargs, select_env_ids
+from vt_gym.evaluation.selection import check_env_kwargs, select_env_ids, short_name
 
 SWEEP_CONFIG = "sweep_config.json"
 COLUMNS = ("parameter", "setting", "env_id", "value", "episodes", "success_rate", "damage_rate", "slips_mean",
@@ -114,10 +114,10 @@ def sweep(env_ids: Sequence[str] | None, points: Sequence[SweepPoint], *, seeds:
     ran: list[str] = []
     for point in points:
         for env_id in env_ids:  # one evaluate per task and point: each task has its own value of a factor
-            folder = out / point.label / _short(env_id)
+            folder = out / point.label / short_name(env_id)
             summary = folder / "summary.csv"  # written last by evaluate: its presence means the run finished
             if not summary.is_file():
-                ran.append(f"{point.label} {_short(env_id)}")
+                ran.append(f"{point.label} {short_name(env_id)}")
                 evaluate(policy, [env_id], seeds=run_seeds, workers=workers, out_dir=folder,
                          policy_kwargs=policy_kwargs,
                          env_kwargs={**(env_kwargs or {}), point.parameter: point.value_for(env_id)},
@@ -159,7 +159,7 @@ def _write_tables(out: Path, rows: Sequence[Mapping[str, Any]]) -> None:
         writer.writerows(rows)
     lines = ["| parameter | setting | task | value | episodes | success | damage | slips | % compression "
              "| duration [s] |", "|---|---|---|---|---|---|---|---|---|---|"]
-    lines += [f"| {r['parameter']} | {r['setting']} | {_short(r['env_id'])} | {r['value']:.4g} | {r['episodes']} | "
+    lines += [f"| {r['parameter']} | {r['setting']} | {short_name(r['env_id'])} | {r['value']:.4g} | {r['episodes']} | "
               f"{r['success_rate']:.0%} | {r['damage_rate']:.0%} | {r['slips_mean']:.1f} | "
               f"{r['compression_pct_mean']:.1f} | {r['duration_s_mean']:.1f} |" for r in rows]
     (out / "sweep.md").write_text("\n".join(lines) + "\n")
@@ -176,8 +176,8 @@ def _plot(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
         for env_id in dict.fromkeys(r["env_id"] for r in mine):
             task = [r for r in mine if r["env_id"] == env_id]
             x = [float(r["setting"].lstrip("x")) for r in task]
-            axes[0][j].plot(x, [100 * r["success_rate"] for r in task], "o-", label=_short(env_id))
-            axes[1][j].plot(x, [r["slips_mean"] for r in task], "o-", label=_short(env_id))
+            axes[0][j].plot(x, [100 * r["success_rate"] for r in task], "o-", label=short_name(env_id))
+            axes[1][j].plot(x, [r["slips_mean"] for r in task], "o-", label=short_name(env_id))
         factor = mine[0]["setting"].startswith("x")
         axes[1][j].set_xlabel(f"{parameter} ({'factor on the task value' if factor else 'value'})")
         axes[0][j].set_ylabel("success [%]")
@@ -189,5 +189,3 @@ def _plot(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
     plt.close(fig)
 
 
-def _short(env_id: str) -> str:
-    return env_id.split("/")[-1].removesuffix("-v0")
