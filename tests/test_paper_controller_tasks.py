@@ -18,10 +18,10 @@ RIGID = [
 
 
 def run_baseline(
-    env_id: str, seed: int, *, max_episode_steps: int | None = None, **controller
+    env_id: str, seed: int, *, max_episode_steps: int | None = None, env_kwargs: dict | None = None, **controller
 ) -> tuple[dict, PaperController]:
     kwargs = {} if max_episode_steps is None else {"max_episode_steps": max_episode_steps}
-    env = gym.make(env_id, **kwargs)
+    env = gym.make(env_id, **kwargs, **(env_kwargs or {}))
     try:
         obs, info = env.reset(seed=seed)
         policy = PaperController.from_env(env, **controller)
@@ -53,11 +53,13 @@ def test_baseline_succeeds_without_damage(env_id):
 
 
 @pytest.mark.slow
-def test_slip_counts_rank_as_in_table_1():
-    """Paper Table I: rough connector (11) > smooth connector (5) > egg (1) and glass (0.67), over 3 seeds.
+def test_slip_counts_rank_as_in_table_1_partly_fitted():
+    """Paper Table I: rough connector (11) > smooth connector (5) > egg (1) >= glass (0.67), over 3 seeds.
 
-    The lifts need at most about one tightening each; which of the two needs more is within the paper's own
-    spread (glass 0.67 +- 0.47), so only their bound is checked.
+    Partly fitted to Table I: the smooth connector's 1 N holding force was chosen below the datasheets' 3-20 N so
+    that it needs fewer tightenings than the rough one (envs/unplug_smooth_connector.toml), so rough > smooth checks
+    that calibration. smooth > egg >= glass is a prediction of the objects' cited frictions and masses; the
+    simulation needs no tightening on either lift (paper 1 and 0.67), which the README says.
     """
     means = {}
     for env_id in RIGID:
@@ -68,7 +70,7 @@ def test_slip_counts_rank_as_in_table_1():
             slips.append(policy.slip_count)
         means[env_id] = float(np.mean(slips))
     rough, smooth, egg, glass = (means[i] for i in RIGID)
-    assert rough > smooth > max(egg, glass), means
+    assert rough > smooth > egg >= glass, means
     assert egg <= 1.0 and glass <= 1.0, means
 
 
@@ -79,3 +81,16 @@ def test_without_threshold_doubling_slips_never_end():
     assert doubled["success"]
     assert not info["success"]
     assert policy.slip_count > 2 * doubled_policy.slip_count
+
+
+@pytest.mark.slow
+def test_the_bounded_threshold_keeps_a_slippery_rough_plug_in_hand_where_the_literal_doubling_drops_it():
+    """Issue 15's robustness case: at friction x0.7 the literal doubling reaches tau_d = 1.28 after 7 slips, sees no
+    more and lets the plug slide out; bounded at tau_d_max = 0.32 it keeps detecting and tightening and unplugs it."""
+    slippery = {"friction": 0.7}
+    literal, literal_policy = run_baseline("vt_gym/UnplugRoughConnector-v0", seed=3, env_kwargs=slippery,
+                                           tau_d_max=float("inf"))
+    assert literal["dropped"] and not literal["success"] and literal_policy.slip_count == 7, literal
+    bounded, bounded_policy = run_baseline("vt_gym/UnplugRoughConnector-v0", seed=3, env_kwargs=slippery)
+    assert bounded["success"] and not bounded["damaged"], bounded
+    assert bounded_policy.slip_count > 7 and bounded_policy.tau_d == pytest.approx(0.32)

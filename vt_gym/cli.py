@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import warnings
 from pathlib import Path
@@ -67,7 +68,7 @@ def parse_assignments(items: list[str] | None, option: str = "--set") -> dict[st
         try:
             value = json.loads(text)
         except json.JSONDecodeError:
-            value = {"True": True, "False": False, "None": None}.get(text, text)
+            value = {"True": True, "False": False, "None": None, "inf": math.inf}.get(text, text)
         out[key.strip()] = value
     return out
 
@@ -112,6 +113,27 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from vt_gym.evaluation.sweep import parse_points, sweep
+
+    result = sweep(
+        args.tasks,
+        parse_points(args.vary or (), args.values or ()),
+        seeds=args.seeds,
+        repetitions=args.repetitions,
+        seed=args.seed,
+        policy=args.policy,
+        workers=args.workers,
+        env_kwargs=parse_assignments(args.set),
+        policy_kwargs=parse_assignments(args.policy_set, "--policy-set"),
+        out_dir=args.out,
+        make_plots=not args.no_plots,
+    )
+    print((result.out_dir / "sweep.md").read_text())
+    print(f"{len(result.ran)} runs made now, the others read back; results in {result.out_dir}")
+    return 0
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
     from vt_gym.evaluation.runner import default_out_dir
     from vt_gym.evaluation.training import train
@@ -152,6 +174,26 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         force=args.force,
     )
     print((result.out_dir / "comparison.md").read_text())
+    return 0
+
+
+def _cmd_detection_report(args: argparse.Namespace) -> int:
+    from vt_gym.evaluation.detection_report import detection_report, parse_sweep
+
+    result = detection_report(
+        args.tasks,
+        args.seeds,
+        detectors=args.detector,
+        sweep=parse_sweep(args.sweep),
+        sweep_env_ids=args.sweep_tasks,
+        sweep_seeds=args.sweep_seeds,
+        env_kwargs=parse_assignments(args.set),
+        out_dir=args.out,
+        force=args.force,
+        workers=args.workers,
+        make_plots=not args.no_plots,
+    )
+    print((result.out_dir / "report.md").read_text())
     return 0
 
 
@@ -228,6 +270,25 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--no-plots", action="store_true", help="skip the PNG plots and tactile strips")
     ev.set_defaults(func=_cmd_evaluate)
 
+    sw = sub.add_parser("sweep", help="robustness study: vary one task parameter at a time, evaluate at each value "
+                                      "(resumable: rerun the same command to finish it)")
+    sw.add_argument("--vary", nargs="+", metavar="NAME=F1,F2,...",
+                    help="factors on each task's own value, e.g. friction=0.7,1.0,1.3")
+    sw.add_argument("--values", nargs="+", metavar="NAME=V1,V2,...",
+                    help="absolute values, e.g. tactile_noise_std=3,7,12")
+    sw.add_argument("--policy", default="baseline", help="baseline | scripted | PATH.zip (SB3) | module:attr")
+    sw.add_argument("--tasks", nargs="+", help="env ids or short names (default: the Table I tasks and the bunch)")
+    sw.add_argument("--repetitions", type=int, default=2, help="episodes per task and value (seeds seed, seed+1)")
+    sw.add_argument("--seed", type=int, default=100, help="first seed (default 100: seeds no test uses)")
+    sw.add_argument("--seeds", type=int, nargs="+", help="explicit seeds (overrides --seed/--repetitions)")
+    sw.add_argument("--workers", type=int, help="worker processes (default: all cores; 0 = this process)")
+    sw.add_argument("--out", type=Path, help="sweep folder (default results/sweep-<timestamp>); the same folder "
+                                             "resumes the same sweep")
+    sw.add_argument("--policy-set", action="append", metavar="KEY=VALUE", help="policy parameter")
+    sw.add_argument("--no-plots", action="store_true", help="skip sweep.png")
+    _add_set(sw)
+    sw.set_defaults(func=_cmd_sweep)
+
     tr = sub.add_parser("train", help="train an SB3 agent (MultiInputPolicy) on one task")
     tr.add_argument("--task", required=True, help="env id or short name, e.g. LiftGlass")
     tr.add_argument("--algo", choices=["ppo", "sac"], default="ppo")
@@ -249,6 +310,27 @@ def build_parser() -> argparse.ArgumentParser:
     cmp.add_argument("--out", type=Path, help="output folder (default results/compare-<timestamp>)")
     _add_run_options(cmp)
     cmp.set_defaults(func=_cmd_compare)
+
+    dr = sub.add_parser("detection-report",
+                        help="the paper's touch/slip detector (and plug-ins) against the simulator's slip ground truth")
+    dr.add_argument("--tasks", nargs="+", help="env ids or short names (default: the seven Table I tasks)")
+    dr.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="episode seeds per task (default 0 1 2)")
+    dr.add_argument("--detector", nargs="+", default=["flow"], metavar="NAME",
+                    help="plug-in detectors run alongside: flow | module:attr | none (default: flow); the paper's own "
+                         "is always scored")
+    dr.add_argument("--sweep", nargs="+", metavar="AXIS=V1,V2",
+                    help="one axis at a time around the defaults: tau_d_ini=0.005,0.02 noise=3.5,14 "
+                         "resolution=160x120 (default: tau_d_ini=0.005,0.01,0.02,0.04 noise=3.5,7,14 "
+                         "resolution=160x120,320x240); 'none' for no sweep")
+    dr.add_argument("--sweep-tasks", nargs="+", metavar="TASK",
+                    help="the sweep's tasks (default: rough and smooth connector, egg, black grape)")
+    dr.add_argument("--sweep-seeds", type=int, nargs="+", metavar="SEED", help="the sweep's seeds (default: the first)")
+    dr.add_argument("--out", type=Path, help="report folder (default results/detection-report-<timestamp>)")
+    dr.add_argument("--workers", type=int, help="worker processes (default: all cores; 0 = this process)")
+    dr.add_argument("--force", action="store_true", help="reuse an existing, non-empty report folder")
+    dr.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    _add_set(dr)
+    dr.set_defaults(func=_cmd_detection_report)
 
     st = sub.add_parser("tactile-strip", help="one baseline episode: left-sensor key frames as a PNG (and a video)")
     st.add_argument("--task", required=True, help="env id or short name")

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 from vt_gym.assets import data_root
 from vt_gym.params import REQUIRED, Params, boolean, build_dataclass, choice, integer, number, text, vector
 from vt_gym.sim.client import PhysicsConfig
+from vt_gym.sim.contact_truth import ContactTruthParams
 from vt_gym.sim.robot import RobotParams
 
 if TYPE_CHECKING:
@@ -118,6 +119,7 @@ class PipelineSpec(Params):
 # The parameter groups a gym.make kwarg can name, by group name (the object and tactile groups follow from the spec).
 GROUPS: dict[str, type[Params]] = {
     "physics": PhysicsConfig, "motion": MotionSpec, "grasp": GraspSpec, "reward": RewardSpec, "robot": RobotParams,
+    "contact_truth": ContactTruthParams,
 }
 
 
@@ -138,11 +140,15 @@ class TaskSpec(Params):
     grasp: GraspSpec
     reward: RewardSpec
     robot: RobotParams
+    contact_truth: ContactTruthParams  # the slip ground truth's thresholds (info["contact_truth"]); a [contact_truth]
+    # table is optional, the defaults and their sources are in vt_gym.sim.contact_truth
     object_type: str = text(REQUIRED)
     object_params: dict[str, Any]
     tactile: dict[str, Any] = field(default_factory=dict)
     source: str = text("")
     pipeline: PipelineSpec | None = None  # only for kind "pick_from_bunch"
+    randomize: dict[str, Any] = field(default_factory=dict)  # [randomize]: factor ranges per object parameter (the
+    # env validates them: vt_gym.environment.randomization)
     tactile_spec: TactileSpec = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -254,6 +260,7 @@ def load_task(name_or_path: str | Path) -> TaskSpec:
             tactile=dict(raw.get("tactile", {})),
             source=str(path),
             pipeline=build_dataclass(PipelineSpec, raw["pipeline"], "pipeline") if "pipeline" in raw else None,
+            randomize=dict(raw.get("randomize", {})),
         )
     except KeyError as missing:
         raise ValueError(f"task spec {path} lacks the required key {missing}") from None

@@ -14,7 +14,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from vt_gym.environment.randomization import Randomization
 from vt_gym.environment.task import Task
+from vt_gym.sim.contact_truth import ContactTruth
 from vt_gym.sim.objects_base import ObjectStatus
 from vt_gym.sim.robot import MAX_WIDTH_M
 from vt_gym.sim.scene import Scene
@@ -53,7 +55,9 @@ class TactileManipulationEnv(gym.Env):
     def __init__(self, task: str | TaskSpec = "lift_egg", render_mode: str | None = None,
                  grasp_sampler: Any = None, **overrides: Any) -> None:
         spec = task if isinstance(task, TaskSpec) else load_task(task)
+        randomize = overrides.pop("randomize", None)
         spec = spec.with_overrides(**overrides)
+        self.randomization = Randomization.create(spec, randomize)
         self.task = make_task(spec, **({} if grasp_sampler is None else {"grasp_sampler": grasp_sampler}))
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
@@ -99,14 +103,32 @@ class TactileManipulationEnv(gym.Env):
         super().reset(seed=seed)
         self._check_open()
         scene = self.scene
-        scene.load(self.task.make_object, self.np_random)
+        self._randomized = self._load_world()
         self._t = 0.0
         events = self.task.initialize_episode(scene, self.np_random)
         self.sensors = self._make_sensors() if self._tactile_enabled else []
         self._loaded = True
         obs = self._observe()
         status = scene.object_status()
-        return obs, self._info(status, scene.instability(status), events, overridden=False)
+        unstable_cause = scene.instability(status)
+        self._contact_truth = ContactTruth(self.task.spec.contact_truth, self.control_dt)
+        self._contact_truth.update(scene, self._t, bool(unstable_cause))
+        return obs, self._info(status, unstable_cause, events, overridden=False)
+
+    def _load_world(self) -> dict[str, float]:
+        """The episode's world; with domain randomisation, its object's drawn parameter values (else empty)."""
+        scene = self.scene
+        if self.randomization is None:
+            scene.load(self.task.make_object, self.np_random)
+            return {}
+        values = self.randomization.draw(self.np_random)
+        if scene.robot is None:
+            # The world first as every env builds it, with a throwaway rng: every randomised episode then spawns its
+            # object into the same world, whatever came before (the same episode from a fresh or a reused env).
+            scene.load(self.task.make_object, np.random.default_rng(0), same_object=False)
+        spec = self.task.spec.with_overrides(**values)
+        scene.load(spec.make_object, self.np_random, same_object=False)
+        return values
 
     def _make_sensors(self) -> list:
         """The episode's two DIGITs, each with a new noise seed: the last episode's restarted while the robot they
@@ -145,6 +167,8 @@ class TactileManipulationEnv(gym.Env):
         status = scene.object_status()
         unstable_cause = scene.instability(status)
         unstable = bool(unstable_cause)
+        # the slip ground truth of this step's physics, before the task may teleport the robot (the bunch)
+        self._contact_truth.update(scene, self._t, unstable)
         after = scene.object_position_m()
         progress = sum((b - a) * d for a, b, d in zip(before, after, task.motion_direction))
         progress_m = progress if math.isfinite(progress) and not unstable else 0.0
@@ -152,6 +176,8 @@ class TactileManipulationEnv(gym.Env):
         # next pre-approach pose). After a blow-up the last good observation is returned rather than NaN garbage.
         obs = {k: v.copy() for k, v in self._last_obs.items()} if unstable else self._observe()
         result = task.after_step(scene, self._t, status, unstable, progress_m, self._gels_touched())
+        if any(event["name"] == "subtask_start" for event in result.events):
+            self._contact_truth.start_subtask(self._t)
         info = self._info(status, unstable_cause, result.events, overridden)
         return obs, result.reward, result.terminated, False, info
 
@@ -211,6 +237,8 @@ class TactileManipulationEnv(gym.Env):
             "object": dict(status.extra),
             "events": events,
             "action_overridden": overridden,
+            "contact_truth": self._contact_truth.info(),
+            "randomized": dict(self._randomized),
         }
         info.update(self.task.info(scene, status))
         return info

@@ -16,7 +16,7 @@ import numpy as np
 from vt_gym.evaluation.episode import EpisodeJob, run_episode
 from vt_gym.evaluation.plots import tactile_strip
 from vt_gym.evaluation.policy_spec import resolve_policy
-from vt_gym.evaluation.selection import check_env_kwargs, normalize_env_id
+from vt_gym.evaluation.selection import check_env_kwargs, normalize_env_id, short_name
 
 VIDEO_CODECS = {".mp4": "mp4v", ".avi": "MJPG"}
 
@@ -82,7 +82,7 @@ def record_tactile_strip(
             sink.close()
     if not result.strip:
         raise ValueError(f"{env_id} produced no tactile frames (is tactile_enabled false?)")
-    short = env_id.split("/")[-1].removesuffix("-v0")
+    short = short_name(env_id)
     tactile_strip(result.strip, png, title=f"{short} seed {seed} ({spec.name})")
     return StripResult(png, Path(video) if video else None, result.record)
 
@@ -91,8 +91,8 @@ def _control_dt(env_id: str, env_kwargs: Mapping[str, Any]) -> float:
     """One video frame per control step (= one tactile frame), from the task spec with its overrides."""
     import gymnasium as gym
 
-    from vt_gym.evaluation.selection import GYM_MAKE_KWARGS
+    from vt_gym.evaluation.selection import NON_SPEC_KWARGS
     from vt_gym.tasks import load_task
 
     task = load_task(gym.spec(env_id).kwargs["task"])
-    return task.with_overrides(**{k: v for k, v in env_kwargs.items() if k not in GYM_MAKE_KWARGS}).control_dt
+    return task.with_overrides(**{k: v for k, v in env_kwargs.items() if k not in NON_SPEC_KWARGS}).control_dt

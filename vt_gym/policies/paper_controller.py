@@ -17,17 +17,17 @@ States (:class:`ControllerState`), one tactile frame per control step:
    started (skipped when the task has ``reverse_on_slip = False``, e.g. transport).
 6. TIGHTEN - lower the width target by ``tighten_step_m``, over as many steps as the
    per-step limit ``max_width_step_m`` needs.
-7. GAIN - ``k_s *= threshold_gain``; ``tau_d = k_s * tau_d_ini``; back to 3.
+7. GAIN - ``k_s *= threshold_gain``; ``tau_d = min(k_s * tau_d_ini, tau_d_max)``; back to 3.
 
 States 0-4 consume the frame they read and act on it; a change they decide takes effect
 from the next frame. States 5-7 need no frame: when they are done (or skipped) they hand
 over within the same control step. Each :attr:`PaperController.state_log` entry is the
 index of the first frame the new state handles, so several entries can share an index.
 
-Implemented literally, including a consequence the paper does not discuss: its Table I
-reports 11 slips on the rough connector, but ``tau_d = 0.01 * 2**n`` exceeds 1 after 7
-doublings and a change ratio (at most 1) can never reach it again, so with
-``tau_d_ini = 0.01`` this controller detects at most 7 slips per episode.
+One departure, bounded by a parameter: the paper's Table I reports 11 slips on the rough connector, but its doubling
+``tau_d = 0.01 * 2**n`` passes 1 after 7 slips, where a change ratio (at most 1) can never reach it, so the algorithm
+as written cannot detect its own 11. The threshold is therefore bounded, ``tau_d = min(k_s * tau_d_ini, tau_d_max)``,
+with ``tau_d_max = 0.32`` (baselines/paper_controller.toml says why); ``tau_d_max = inf`` is the literal algorithm.
 """
 
 from __future__ import annotations
@@ -113,6 +113,7 @@ class ControllerParams(Params):
     closing_speed_m_s: float = number(REQUIRED, 0.0, 1.7, low_open=True)
     tighten_step_m: float = number(REQUIRED, 0.0, 0.08)
     threshold_gain: float = number(REQUIRED, 0.0, 100.0, low_open=True)  # the paper's 2 doubles tau_d per slip
+    tau_d_max: float = number(REQUIRED, 0.0, low_open=True, allow_inf=True)  # inf: the paper's doubling unbounded
     reverse_tolerance_m: float = number(REQUIRED, 0.0, 0.1, low_open=True)
     settle_frames: int = integer(REQUIRED, 0, whole_floats=False)
     settle_tolerance_m: float = number(REQUIRED, 0.0, 0.01, low_open=True)
@@ -149,6 +150,7 @@ class PaperController:
         closing_speed_m_s: float = 0.0015,
         tighten_step_m: float = 0.001,
         threshold_gain: float = 2.0,
+        tau_d_max: float = 0.32,
         reverse_tolerance_m: float = 0.0002,
         settle_frames: int = 3,
         settle_tolerance_m: float = 5.0e-6,
@@ -159,7 +161,7 @@ class PaperController:
             motion_direction=motion_direction, motion_speed_m_s=motion_speed_m_s, reverse_on_slip=reverse_on_slip,
             tau_d_ini=tau_d_ini, noise_frames=noise_frames, reference_frames=reference_frames,
             closing_speed_m_s=closing_speed_m_s, tighten_step_m=tighten_step_m, threshold_gain=threshold_gain,
-            reverse_tolerance_m=reverse_tolerance_m, settle_frames=settle_frames,
+            tau_d_max=tau_d_max, reverse_tolerance_m=reverse_tolerance_m, settle_frames=settle_frames,
             settle_tolerance_m=settle_tolerance_m,
         )
         for f in fields(self.params):
@@ -264,6 +266,9 @@ class PaperController:
         self.slip_count = 0
         self.touch_width_m: float | None = None
         self.touch_time_s: float | None = None
+        # Read-only records for scoring the detector (vt_gym.evaluation.detection_report); they change nothing here.
+        self.touch_steps: list[int | None] = [None] * n  # per sensor: the frame index at which it detected touch
+        self.slip_log: list[tuple[int, tuple[bool, ...]]] = []  # per slip: its frame index and which sensors fired
         self.k_s = 1.0
         self._tau_n: tuple[float, ...] | None = None
         self._calib_ref: list[np.ndarray] | None = None
@@ -296,6 +301,7 @@ class PaperController:
             return
         self.touch_width_m = None
         self.touch_time_s = None
+        self.touch_steps = [None] * len(self.sensor_keys)
         self.k_s = 1.0
         self._detectors = []
         self._touched = [False] * len(self.sensor_keys)
@@ -320,8 +326,8 @@ class PaperController:
 
     @property
     def tau_d(self) -> float:
-        """Current detection threshold ``k_s * tau_d_ini``."""
-        return self.k_s * self.tau_d_ini
+        """Current detection threshold ``min(k_s * tau_d_ini, tau_d_max)``."""
+        return min(self.k_s * self.tau_d_ini, self.tau_d_max)
 
     @property
     def ratios(self) -> tuple[float, ...]:
@@ -329,6 +335,16 @@ class PaperController:
         if not self._detectors:
             return (0.0,) * len(self.sensor_keys)
         return tuple(d.ratio for d in self._detectors)
+
+    @property
+    def references(self) -> tuple[np.ndarray, ...]:
+        """The detectors' current reference images per sensor (read-only views; empty before state 1 has finished).
+
+        The no-contact references from the end of state 1, the holding references from the end of each state 3: a
+        detector run alongside the controller on the same frames (vt_gym.evaluation.detector_plugins) takes them at
+        the same moments.
+        """
+        return tuple(d.reference for d in self._detectors)
 
     @property
     def segment_start(self) -> np.ndarray | None:
@@ -463,6 +479,8 @@ class PaperController:
         for i, (det, frame) in enumerate(zip(self._detectors, self._frames(obs))):
             if not self._touched[i]:
                 self._touched[i] = det.update(frame)
+                if self._touched[i]:
+                    self.touch_steps[i] = self.step_index
         if all(self._touched):
             self.touch_width_m = float(np.asarray(obs[_WIDTH_KEY]).reshape(-1)[0])
             self.touch_time_s = self.step_index * self.control_dt
@@ -505,6 +523,7 @@ class PaperController:
         slipped = [det.update(f) for det, f in zip(self._detectors, self._frames(obs))]
         if any(slipped):
             self.slip_count += 1
+            self.slip_log.append((self.step_index, tuple(slipped)))
             self._goto(ControllerState.REVERSE, this_frame=True)
             return None
         return self._move(self._motion_action)

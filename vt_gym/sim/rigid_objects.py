@@ -47,6 +47,7 @@ class _RigidObject:
         self._released = False  # unplugged or lifted off its support: from now on a drop is possible
         self._was_held = False
         self._unheld_s = 0.0
+        self._last_pose: tuple | None = None  # getBasePositionAndOrientation at the last physics substep
 
     def _start(self, client: BulletClient) -> None:
         self.client = client
@@ -58,8 +59,23 @@ class _RigidObject:
     def rearm(self) -> None:
         """Undo what an episode changed beyond the bodies' states, after the scene restored the settled world."""
 
+    def despawn(self) -> None:
+        """Remove the object, its support and its constraint (a randomised episode spawns another object)."""
+        client = getattr(self, "client", None)
+        if client is None:
+            return
+        hold = getattr(self, "_hold_cid", None)
+        if hold is not None:
+            client.removeConstraint(hold)
+            self._hold_cid = None
+        for body in (self.body_id, getattr(self, "socket_id", -1), getattr(self, "cup_id", -1)):
+            if body >= 0:
+                client.removeBody(body)
+        self.body_id = -1
+
     def mark_rest(self) -> None:
         """Take the current pose as the rest pose events are measured from (called after settling)."""
+        self._last_pose = None  # the pose of the last substep, once there is one
         self._rest = self._base_pose(self.body_id)[0]
         self._peak_z = self._rest[2]
         self._was_held = False
@@ -79,13 +95,22 @@ class _RigidObject:
     def status(self) -> ObjectStatus:
         return self._status
 
+    def material_pose(self) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
+        """Pose of the body (base centre of mass and orientation; the compound's links are fixed to it) at the last
+        physics substep, as read there for the object's own events."""
+        return self._last_pose or self._base_pose(self.body_id)
+
+    def material_nodes_m(self) -> None:
+        return None
+
     def _common_step(self, grip: GripState, dt: float) -> tuple[float, float, float]:
         """Damage, hold and drop bookkeeping after a physics substep; returns the object's position.
 
         Plain floats and tuples: this runs after every physics substep.
         """
         s = self._status
-        pos = self._base_pose(self.body_id)[0]
+        self._last_pose = pose = self._base_pose(self.body_id)
+        pos = pose[0]
         vx, vy, vz = self._base_velocity(self.body_id)[0]
         speed = math.sqrt(vx * vx + vy * vy + vz * vz)
         offset = math.dist(pos, self._rest)
