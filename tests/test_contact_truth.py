@@ -89,10 +89,11 @@ def test_a_firm_grip_touches_with_both_fingers_and_does_not_slip_still_or_liftin
             _assert_consistent(truth, info["time_s"])
             assert truth["touching"] == [True, True]
             assert min(truth["normal_force_n"]) > 2.0
-            # measured: the creep of a firm grip, 0.22 mm/s for the one step in which the egg leaves its cup,
-            # below 0.05 mm/s otherwise
-            assert max(truth["slip_speed_m_s"]) < 0.3 * THRESHOLD_M_S, truth
             assert truth["slipping"] == [False, False]
+        # measured: the creep of a firm grip in the compliant hand, 0.31 mm/s for the one step in which the egg leaves
+        # its cup, up to 0.17 mm/s otherwise (0.22 and 0.05 mm/s with the joint-controlled arm)
+        speeds = [max(info["contact_truth"]["slip_speed_m_s"]) for info in infos]
+        assert max(speeds) < 0.4 * THRESHOLD_M_S, sorted(speeds)[-3:]
         assert max(infos[-1]["contact_truth"]["slip_distance_m"]) < 1e-4  # over 1.8 s of holding and lifting
     finally:
         env.close()
@@ -319,7 +320,10 @@ def test_a_gripped_grape_touches_holds_and_slips_with_a_slippery_skin():
             np.testing.assert_allclose(slid, path, rtol=0.05, atol=2e-5)
             if slides:
                 assert path.min() > 0.003, "the fingers slid millimetres over the berry"
-                assert np.mean([all(info["contact_truth"]["slipping"]) for info in pulled]) > 0.8
+                both = [all(info["contact_truth"]["slipping"]) for info in pulled]
+                # the compliant hand lags the pull by a few steps (measured: 9 steps, 0.15 s), then slides without stop
+                onset = both.index(True)
+                assert onset <= 12 and all(both[onset:]), both
                 assert pulled[-1]["object"]["detached"] == 0.0, "the stem held the berry back"
             else:  # measured: up to 0.15 mm/s of creep in the grip
                 assert speeds.max() < 0.3 * THRESHOLD_M_S

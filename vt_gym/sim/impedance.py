@@ -10,9 +10,9 @@ Gains (vt_gym.sim.robot.RobotParams carries them with their sources): 3000 N/m a
 Franka's Cartesian impedance takes (libfranka ``setCartesianImpedance``, the examples' default behaviour), and the
 damping is critical, D = 2 sqrt(K m), as libfranka's cartesian_impedance_control example sets it. Explicit
 integration at the physics step h is stable and close to the continuous spring-damper while K h^2 / m and
-D h / m stay well below their limits (K h^2/m + 2 D h/m < 4): with the hand's 3.84 kg and 0.2 kg m^2
-(vt_gym.sim.panda_urdf) at the rigid tasks' 1/120 s that is 0.054 and 0.46 (translation), 0.10 and 0.65
-(rotation); at the FEM tasks' 1/720 s 0.0015 and 0.078, 0.003 and 0.11.
+D h / m stay well below their limits (K h^2/m + 2 D h/m < 4): with the hand's 6.54 kg and 0.2 kg m^2
+(vt_gym.sim.panda_urdf) at the rigid tasks' 1/120 s that is 0.032 and 0.36 (translation), 0.10 and 0.65
+(rotation); at the FEM tasks' 1/720 s 0.0009 and 0.059, 0.003 and 0.11.
 """
 
 from __future__ import annotations

@@ -35,11 +35,13 @@ FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
 HAND_MASS_KG = 0.73
 # The arm's apparent translational mass at the flange, which the kinematic arm no longer has: (J M^-1 J^T)^-1 of
 # the Panda at the pre-grasp poses is 0.8-2 kg from the reflected rotor inertias alone and 4-8 kg with
-# pybullet_data's link masses (its inertia tensors are placeholders); 2.3 kg is a choice between them. Measured: with
-# the hand's 0.73 kg alone a detached tomato crept towards the palm at ~0.75 mm/s in the grip (Bullet's deformable
-# contact against a light free body) until it rolled out and its mesh inverted (all three Table I tomato episodes);
-# with 3 kg on the base it creeps 0.18 mm/s and every episode succeeds.
-ARM_APPARENT_MASS_KG = 2.3
+# pybullet_data's link masses (its inertia tensors are placeholders); 5 kg is a choice in the link-mass range, the
+# lighter values letting a simulation artefact through. Measured (DetachTomato-v0 baseline, seeds 0-2): a held
+# fruit creeps towards the palm in the grip, Bullet's deformable contact against a light free body: ~0.75 mm/s with
+# the hand's 0.73 kg alone (all three episodes rolled out and went unstable), 0.18 mm/s with 2.3 kg (5 slips, 40 s;
+# and PickGrapeFromBunch-v0 seed 2 pushed a carried berry back into the bunch on a creep-slip and went unstable),
+# with 5 kg 2 slips and 16 s, every bunch berry picked. Not fitted to a Table I number; chosen after that re-run.
+ARM_APPARENT_MASS_KG = 5.0
 HAND_ROTATIONAL_INERTIA_KG_M2 = 0.2
 _COM_FLANGE_M = (-0.01, 0.0, 0.03)
 _C, _S = math.cos(math.pi / 4), math.sin(math.pi / 4)  # flange -> hand frame: rotate the vector by +45 deg
