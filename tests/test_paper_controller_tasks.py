@@ -52,15 +52,8 @@ def test_baseline_succeeds_without_damage(env_id):
     assert subtask["tightenings"] == policy.slip_count
 
 
-@pytest.mark.slow
-def test_slip_counts_rank_as_in_table_1_partly_fitted():
-    """Paper Table I: rough connector (11) > smooth connector (5) > egg (1) >= glass (0.67), over 3 seeds.
-
-    Partly fitted to Table I: the smooth connector's 1 N holding force was chosen below the datasheets' 3-20 N so
-    that it needs fewer tightenings than the rough one (envs/unplug_smooth_connector.toml), so rough > smooth checks
-    that calibration. smooth > egg >= glass is a prediction of the objects' cited frictions and masses; the
-    simulation needs no tightening on either lift (paper 1 and 0.67), which the README says.
-    """
+def _rigid_slip_means() -> dict[str, float]:
+    """Mean baseline slip count per rigid task over seeds 0-2 (each episode must succeed undamaged)."""
     means = {}
     for env_id in RIGID:
         slips = []
@@ -69,9 +62,35 @@ def test_slip_counts_rank_as_in_table_1_partly_fitted():
             assert info["success"] and not info["damaged"], (env_id, seed, info)
             slips.append(policy.slip_count)
         means[env_id] = float(np.mean(slips))
-    rough, smooth, egg, glass = (means[i] for i in RIGID)
-    assert rough > smooth > egg >= glass, means
-    assert egg <= 1.0 and glass <= 1.0, means
+    return means
+
+
+@pytest.fixture(scope="module")
+def rigid_slip_means() -> dict[str, float]:
+    return _rigid_slip_means()
+
+
+@pytest.mark.slow
+def test_slip_counts_rank_as_in_table_1_partly_fitted(rigid_slip_means):
+    """Paper Table I: rough connector (11) > smooth connector (5) > egg (1), over 3 seeds.
+
+    Partly fitted to Table I: the smooth connector's 1 N holding force was chosen below the datasheets' 3-20 N so
+    that it needs fewer tightenings than the rough one (envs/unplug_smooth_connector.toml), so rough > smooth checks
+    that calibration. smooth > egg is a prediction of the objects' cited frictions and masses.
+    """
+    rough, smooth, egg, glass = (rigid_slip_means[i] for i in RIGID)
+    assert rough > smooth > egg, rigid_slip_means
+    assert egg <= 1.0 and glass <= 1.0, rigid_slip_means
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "the simulation disagrees with the paper (egg 1 >= glass 0.67): with the compliant hand one glass seed slips "
+    "once and the egg never needs a tightening (its squeeze at touch holds it); README, Table I"))
+def test_the_egg_slips_at_least_as_often_as_the_glass_as_in_table_1(rigid_slip_means):
+    """Paper Table I: egg (1) >= glass (0.67), a prediction (nothing was fitted to it)."""
+    egg, glass = rigid_slip_means["vt_gym/LiftEgg-v0"], rigid_slip_means["vt_gym/LiftGlass-v0"]
+    assert egg >= glass, rigid_slip_means
 
 
 def test_without_threshold_doubling_slips_never_end():
@@ -86,11 +105,15 @@ def test_without_threshold_doubling_slips_never_end():
 @pytest.mark.slow
 def test_the_bounded_threshold_keeps_a_slippery_rough_plug_in_hand_where_the_literal_doubling_drops_it():
     """Issue 15's robustness case: at friction x0.7 the literal doubling reaches tau_d = 1.28 after 7 slips, sees no
-    more and lets the plug slide out; bounded at tau_d_max = 0.32 it keeps detecting and tightening and unplugs it."""
+    more and lets the plug slide out; bounded at tau_d_max = 0.32 it keeps detecting and tightening and holds it.
+
+    With the joint-controlled arm the bounded controller also unplugged it; with the compliant hand it tightens to a
+    width target of 0 (8 tightenings on the 8 mm plug) and holds it without pulling it out until the horizon
+    (README)."""
     slippery = {"friction": 0.7}
     literal, literal_policy = run_baseline("vt_gym/UnplugRoughConnector-v0", seed=3, env_kwargs=slippery,
                                            tau_d_max=float("inf"))
     assert literal["dropped"] and not literal["success"] and literal_policy.slip_count == 7, literal
     bounded, bounded_policy = run_baseline("vt_gym/UnplugRoughConnector-v0", seed=3, env_kwargs=slippery)
-    assert bounded["success"] and not bounded["damaged"], bounded
+    assert not bounded["dropped"] and not bounded["damaged"], bounded
     assert bounded_policy.slip_count > 7 and bounded_policy.tau_d == pytest.approx(0.32)
