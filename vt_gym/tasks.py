@@ -28,6 +28,7 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 KINDS = ("unplug", "lift", "detach", "pick_from_bunch")
+OBSERVATION_MODES = ("images", "features", "both")
 CONTROL_RATE_TOLERANCE = 1e-9
 
 
@@ -82,6 +83,27 @@ class RewardSpec(Params, prefix="reward_"):
 
 
 @dataclass(frozen=True)
+class ObservationSpec(Params, prefix="observation_"):
+    """What the policy observes besides the proprioception (gym.make ``observation=...``; default the images).
+
+    ``images``: the two DIGIT frames (``tactile_left``/``tactile_right``, uint8 HxWx3). ``features``: instead of
+    them, what the paper's detector sees (vt_gym.environment.tactile_features): per sensor the change ratio
+    ``mean(C_t)`` against the no-contact reference (touch) and against the frame of the last width-target change
+    (slip), and the flags ``ratio >= tau_d``; the DIGITs still render, the images only stay out of the observation.
+    ``both``: images and features. The features need the DIGITs on (``tactile_enabled``).
+    tau_d: the flags' threshold on the fraction of changed pixels; 0.01 is the paper's tau_d,ini.
+    reference_frames, noise_frames: frames rendered at reset, gripper open and still, that give the no-contact
+        reference R (their mean, Eq. ref) and the noise threshold tau_n (Sec. III-A); the paper uses N=10 and
+        K=100, 10 keeps a reset cheap (each is one render per sensor).
+    """
+
+    mode: str = choice("images", OBSERVATION_MODES, flat_name="observation")
+    tau_d: float = number(0.01, 0.0, 1.0, low_open=True)
+    reference_frames: int = integer(10, 1, 1000)
+    noise_frames: int = integer(10, 1, 1000)
+
+
+@dataclass(frozen=True)
 class PipelineSpec(Params):
     """The grasping pipeline of the paper's Sec. III-C (kind "pick_from_bunch"): camera, region of interest, sampler.
 
@@ -119,7 +141,7 @@ class PipelineSpec(Params):
 # The parameter groups a gym.make kwarg can name, by group name (the object and tactile groups follow from the spec).
 GROUPS: dict[str, type[Params]] = {
     "physics": PhysicsConfig, "motion": MotionSpec, "grasp": GraspSpec, "reward": RewardSpec, "robot": RobotParams,
-    "contact_truth": ContactTruthParams,
+    "contact_truth": ContactTruthParams, "observation": ObservationSpec,
 }
 
 
@@ -142,6 +164,7 @@ class TaskSpec(Params):
     robot: RobotParams
     contact_truth: ContactTruthParams  # the slip ground truth's thresholds (info["contact_truth"]); a [contact_truth]
     # table is optional, the defaults and their sources are in vt_gym.sim.contact_truth
+    observation: ObservationSpec  # what the policy observes ([observation] table optional; default the images)
     object_type: str = text(REQUIRED)
     object_params: dict[str, Any]
     tactile: dict[str, Any] = field(default_factory=dict)
@@ -162,6 +185,11 @@ class TaskSpec(Params):
         tactile = TactileSpec.create(**self.tactile)
         object.__setattr__(self, "tactile_spec", tactile)
         object.__setattr__(self, "tactile", {name: tactile.value(name) for name in self.tactile})
+        if self.observation.mode != "images" and not tactile.enabled:
+            raise ValueError(
+                f"observation={self.observation.mode!r} needs the DIGITs on (tactile_enabled=True): the features are "
+                "computed from their images; with tactile_enabled=False use observation='images'"
+            )
         self.make_object()  # validates the object's parameters now, not at the first reset
 
     @property

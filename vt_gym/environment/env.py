@@ -15,6 +15,7 @@ import numpy as np
 from gymnasium import spaces
 
 from vt_gym.environment.randomization import Randomization
+from vt_gym.environment.tactile_features import TactileFeatures, feature_spaces
 from vt_gym.environment.task import Task
 from vt_gym.sim.contact_truth import ContactTruth
 from vt_gym.sim.objects_base import ObjectStatus
@@ -43,7 +44,9 @@ class TactileManipulationEnv(gym.Env):
 
     Action ``Box(-1, 1, (4,))``: end-effector displacement (x, y, z) in units of ``max_ee_step_m`` and change of
     the gripper width target in units of ``max_width_step_m`` (negative closes), per control step.
-    Observation (flat Dict): ``tactile_left``/``tactile_right`` uint8 HxWx3, ``gripper_width`` (measured gel-to-gel
+    Observation (flat Dict): ``tactile_left``/``tactile_right`` uint8 HxWx3 (``observation="images"``, the
+    default, or ``"both"``), the detector's per-sensor features (``observation="features"`` or ``"both"``:
+    vt_gym.environment.tactile_features), ``gripper_width`` (measured gel-to-gel
     distance, m), ``gripper_width_target`` (m), ``ee_position`` (m, world), ``ee_force`` (N, the external
     force the hand's Cartesian impedance holds against, the simulated counterpart of the Franka's end-effector force
     estimate).
@@ -75,6 +78,10 @@ class TactileManipulationEnv(gym.Env):
         self._tactile_enabled = tactile.enabled
         self.tactile_size = (tactile.width, tactile.height)
         self._tactile_config = tactile.digit_kwargs()
+        observation = spec.observation
+        self.observation_mode = observation.mode
+        self._features = None if observation.mode == "images" else TactileFeatures(
+            observation.tau_d, observation.reference_frames, observation.noise_frames)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
         self.observation_space = spaces.Dict(self._observation_spaces())
         # The arm's visual meshes are most of the robot's load time: only a world that is drawn loads them (render, or
@@ -89,9 +96,11 @@ class TactileManipulationEnv(gym.Env):
     def _observation_spaces(self) -> dict[str, spaces.Space]:
         w, h = self.tactile_size
         out: dict[str, spaces.Space] = {}
-        if self._tactile_enabled:
+        if self._tactile_enabled and self.observation_mode != "features":
             for side in ("left", "right"):
                 out[f"tactile_{side}"] = spaces.Box(0, 255, shape=(h, w, 3), dtype=np.uint8)
+        if self._features is not None:
+            out.update(feature_spaces(2))
         out["gripper_width"] = spaces.Box(0.0, MAX_WIDTH_M, shape=(1,), dtype=np.float32)
         out["gripper_width_target"] = spaces.Box(0.0, MAX_WIDTH_M, shape=(1,), dtype=np.float32)
         out["ee_position"] = spaces.Box(-2.0, 2.0, shape=(3,), dtype=np.float32)
@@ -108,6 +117,12 @@ class TactileManipulationEnv(gym.Env):
         events = self.task.initialize_episode(scene, self.np_random)
         self.sensors = self._make_sensors() if self._tactile_enabled else []
         self._loaded = True
+        if self._features is not None:
+            # the gripper is open and still at the pre-grasp pose: the no-contact frames of the detector's calibration
+            n = self._features.calibration_frames
+            frames = [[sensor.render().rgb for _ in range(n)] for sensor in self.sensors]
+            self._features.calibrate(frames)
+        self._feature_width_target: float | None = None  # None: the first frame is the holding reference
         obs = self._observe()
         status = scene.object_status()
         unstable_cause = scene.instability(status)
@@ -201,8 +216,14 @@ class TactileManipulationEnv(gym.Env):
     def _observe(self) -> dict[str, np.ndarray]:
         scene = self.scene
         obs: dict[str, np.ndarray] = {}
-        for side, sensor in zip(("left", "right"), self.sensors):
-            obs[f"tactile_{side}"] = sensor.render().rgb
+        frames = [sensor.render().rgb for sensor in self.sensors]
+        if self.observation_mode != "features":
+            for side, frame in zip(("left", "right"), frames):
+                obs[f"tactile_{side}"] = frame
+        if self._features is not None:
+            target = scene.robot.width_target_m
+            obs.update(self._features.update(frames, target != self._feature_width_target))
+            self._feature_width_target = target
         obs["gripper_width"] = np.array([scene.width_m], dtype=np.float32)
         obs["gripper_width_target"] = np.array([scene.robot.width_target_m], dtype=np.float32)
         obs["ee_position"] = np.array(scene.ee_position_m, dtype=np.float32)
