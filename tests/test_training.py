@@ -54,6 +54,10 @@ def trained(tmp_path_factory):
         "n_steps=256",
         "--checkpoint-every",
         "1024",
+        "--eval-every",
+        "1024",
+        "--eval-episodes",
+        "1",
         "--set",
         "max_episode_steps=300",
     ]
@@ -74,6 +78,12 @@ def test_train_writes_model_sidecar_and_checkpoints(trained):
     assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["model_1024_steps.zip", "model_2048_steps.zip"]
     monitor = (out / "monitor" / "from-0" / "0.monitor.csv").read_text().splitlines()
     assert len(monitor) > 2  # header lines + at least one finished 300-step episode
+    assert meta["wall_time_s"] > 0 and "commit" in meta
+    with (out / "learning_curve.csv").open() as fh:
+        curve = list(csv.DictReader(fh))
+    assert [int(row["timesteps"]) for row in curve] == [0, 1024, 2048]
+    assert all(row["mean_episode_length"] == "300.0" for row in curve)  # untrained: every episode is truncated
+    assert cv2.imread(str(out / "learning_curve.png")) is not None
 
 
 def test_train_refuses_to_overwrite_without_force(trained, capsys):
@@ -124,6 +134,7 @@ def test_resume_continues_from_the_latest_checkpoint(trained, tmp_path):
         n_envs=2,
         hyperparams={"n_steps": 256},
         env_kwargs={"max_episode_steps": 300},
+        eval_every=0,
         progress=False,
     )
     assert result.resumed_from is not None and result.num_timesteps == 2560

@@ -152,6 +152,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
         env_kwargs=parse_assignments(args.set),
         hyperparams=parse_assignments(args.hp, "--hp"),
         checkpoint_every=args.checkpoint_every,
+        hyperparams_file=args.hyperparams,
+        eval_every=args.eval_every,
+        eval_episodes=args.eval_episodes,
     )
     print(f"model: {result.model_path} ({result.num_timesteps} timesteps, {result.wall_time_s:.0f} s)")
     return 0
@@ -301,6 +304,11 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--tactile-size", type=_tactile_size, default=(64, 48), metavar="WxH", help="default 64x48")
     tr.add_argument("--hp", action="append", metavar="KEY=VALUE", help="hyperparameter override, e.g. n_steps=256")
     tr.add_argument("--checkpoint-every", type=int, help="timesteps between checkpoints (default: a tenth)")
+    tr.add_argument("--hyperparams", type=Path, metavar="FILE",
+                    help="RL Zoo hyperparameter file (default baselines/sb3/<algo>.yml)")
+    tr.add_argument("--eval-every", type=int, help="timesteps between learning-curve evaluations on held-out seeds "
+                                                   "(default: a tenth of the run; 0: none)")
+    tr.add_argument("--eval-episodes", type=int, default=10, help="episodes per evaluation (default 10)")
     _add_set(tr)
     tr.set_defaults(func=_cmd_train)
 

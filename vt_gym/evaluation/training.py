@@ -4,7 +4,8 @@ The policy sees the env's Dict observation as is: both tactile images (uint8 HxW
 needs at least 36x36 pixels; the default 64x48 works) and the proprioception vectors. The reward is the env's own
 (vt_gym.tasks.RewardSpec). The out folder holds model.zip + model.json (algo, env id, env kwargs: what ``evaluate``
 needs to load and run it), checkpoints/ (CheckpointCallback; ``resume=True`` continues from the latest) and tb/
-(TensorBoard logs, when tensorboard is installed).
+(TensorBoard logs, when tensorboard is installed), and the learning curve: learning_curve.csv and .png, the policy
+evaluated on held-out seeds every ``eval_every`` timesteps (vt_gym.evaluation.learning_curve).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 
 from vt_gym.evaluation.hyperparams import hyperparams_for, split_hyperparams
+from vt_gym.evaluation.learning_curve import CURVE_CSV, CURVE_PNG, DEFAULT_EVAL_SEED, LearningCurveCallback
 from vt_gym.evaluation.policy_spec import SIDECAR_SUFFIX, _algo_class
 from vt_gym.evaluation.runner import prepare_out_dir
 from vt_gym.evaluation.selection import check_env_kwargs, normalize_env_id
@@ -31,7 +33,8 @@ from vt_gym.evaluation.selection import check_env_kwargs, normalize_env_id
 ALGOS = ("ppo", "sac")
 MODEL_NAME = "model"
 CHECKPOINT_DIR = "checkpoints"
-TRAIN_OUTPUTS = (f"{MODEL_NAME}.zip", f"{MODEL_NAME}{SIDECAR_SUFFIX}", CHECKPOINT_DIR, "tb", "monitor")
+TRAIN_OUTPUTS = (f"{MODEL_NAME}.zip", f"{MODEL_NAME}{SIDECAR_SUFFIX}", CHECKPOINT_DIR, "tb", "monitor", CURVE_CSV,
+                 CURVE_PNG)
 
 
 @dataclass
@@ -84,6 +87,9 @@ def train(
     hyperparams: Mapping[str, Any] | None = None,
     hyperparams_file: str | Path | None = None,
     checkpoint_every: int | None = None,
+    eval_every: int | None = None,
+    eval_episodes: int = 10,
+    eval_seed: int = DEFAULT_EVAL_SEED,
     progress: bool = True,
     verbose: int = 0,
 ) -> TrainResult:
@@ -92,7 +98,9 @@ def train(
     Precedence, lowest first: the env's section of the RL Zoo file baselines/sb3/<algo>.yml (or
     ``hyperparams_file``), ``hyperparams`` (keys of that section), then the explicit arguments (``total_timesteps``,
     ``n_envs``, ``tactile_size`` -> tactile_width/height, ``env_kwargs``). ``checkpoint_every`` in timesteps
-    (default: a tenth of the run).
+    (default: a tenth of the run). ``eval_every`` timesteps (default a tenth of the run; 0: no learning curve),
+    ``eval_episodes`` deterministic episodes on seeds ``eval_seed, eval_seed + 1, ...`` in an env made with the
+    training's env kwargs (``max_episode_steps`` included).
     """
     t0 = time.perf_counter()
     algo = algo.lower()
@@ -113,6 +121,11 @@ def train(
     if total < 1 or n_envs < 1:
         raise ValueError(f"total_timesteps and n_envs must be >= 1, got {total} and {n_envs}")
     algo_kwargs = _checked_algo_kwargs(algo, zoo.algo_kwargs)
+    for name, value in (("eval_every", eval_every), ("eval_episodes", eval_episodes), ("eval_seed", eval_seed)):
+        if value is not None and (not isinstance(value, int) or isinstance(value, bool) or value < 0):
+            raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
+    if eval_episodes < 1:
+        raise ValueError(f"eval_episodes must be an integer >= 1, got {eval_episodes!r}")
 
     out = Path(out_dir)
     found = latest_checkpoint(out) if resume else None
@@ -151,6 +164,11 @@ def train(
                 save_replay_buffer=hasattr(model, "replay_buffer"),
             )
         ]
+        evaluate_every = max(1000, total // 10) if eval_every is None else eval_every
+        if evaluate_every:
+            callbacks.append(LearningCurveCallback(
+                functools.partial(_make_env, env_id, dict(kwargs)), out, evaluate_every, eval_episodes, eval_seed,
+                title=f"{algo.upper()} {env_id} ({kwargs.get('observation', 'images')})", start_time=t0))
         if progress:
             callbacks.append(_ProgressCallback(remaining, f"train {algo} {env_id}"))
         if remaining:
@@ -162,8 +180,8 @@ def train(
     finally:
         vec_env.close()
     sidecar = model_path.with_suffix(SIDECAR_SUFFIX)
-    _write_sidecar(sidecar, algo, env_id, kwargs, hp, model.num_timesteps, total, n_envs, seed, tb)
     wall = time.perf_counter() - t0
+    _write_sidecar(sidecar, algo, env_id, kwargs, hp, model.num_timesteps, total, n_envs, seed, tb, wall)
     if progress:
         print(f"train: {model.num_timesteps} timesteps in {wall:.0f} s; model {model_path}", file=sys.stderr)
     return TrainResult(out, model_path, sidecar, int(model.num_timesteps), wall, resume_from)
@@ -218,6 +236,7 @@ def _write_sidecar(
     n_envs: int,
     seed: int,
     tb: str | None,
+    wall_time_s: float,
 ) -> None:
     import stable_baselines3
     import torch
@@ -232,11 +251,29 @@ def _write_sidecar(
         "seed": seed,
         "hyperparams": dict(hp),
         "tensorboard_dir": tb,
+        "wall_time_s": round(wall_time_s, 1),  # this run (a resumed one: since it resumed), evaluations included
+        "commit": _git_commit(),
         "stable_baselines3": stable_baselines3.__version__,
         "torch": torch.__version__,
         "saved": time.strftime("%Y-%m-%dT%H:%M:%S"),
     }
     path.write_text(json.dumps(meta, indent=2, default=str) + "\n")
+
+
+def _git_commit() -> str | None:
+    """The commit the package was trained from (+ "-dirty" with uncommitted changes); None outside a git checkout."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
+        if head.returncode != 0:
+            return None
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return head.stdout.strip() + ("-dirty" if dirty else "")
 
 
 class _Checkpoint(CheckpointCallback):
