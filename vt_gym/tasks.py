@@ -72,6 +72,12 @@ class RewardSpec(Params, prefix="reward_"):
     time_penalty_per_s * control_dt. At the end: success_bonus on success; damage_penalty on damage, drop_penalty on
     a drop (both subtracted); and compression_penalty_per_pct * % compression beyond the gripper width at first
     contact, so a policy that squeezes harder than it needs to pays for it.
+
+    Opt-in shaping for learning (0 by default, so the reward above is unchanged): contact_bonus once per subtask at
+    its ``contact`` event (both fingers first touch the object) and grip_bonus once at its ``grip`` event (the
+    policy stops closing on it; vt_gym.environment.grasp_events). Both mark the steps of the paper's algorithm
+    (close until touch, stop) that a policy exploring at random rarely strings together before the lift pays;
+    being once per subtask they cannot be farmed by opening and closing again.
     """
 
     progress_gain_per_m: float = _reward_weight(100.0)
@@ -80,6 +86,8 @@ class RewardSpec(Params, prefix="reward_"):
     damage_penalty: float = _reward_weight(10.0)
     drop_penalty: float = _reward_weight(5.0)
     compression_penalty_per_pct: float = _reward_weight(0.05)
+    contact_bonus: float = _reward_weight(0.0)
+    grip_bonus: float = _reward_weight(0.0)
 
 
 @dataclass(frozen=True)

@@ -126,7 +126,7 @@ class Task:
         if outcome:
             self.termination_cause = self.termination_cause or outcome
         terminated = bool(outcome)
-        return StepResult(terminated, self.reward(progress_m, terminated, status), events)
+        return StepResult(terminated, self.reward(progress_m, terminated, status, events), events)
 
     def _advance(self, scene: Scene, time_s: float, outcome: str, events: list[dict[str, Any]]) -> str:
         """A multi-subtask task's phase changes this step (appending their events); returns why the episode ends
@@ -150,10 +150,14 @@ class Task:
         value = self.focus.compression_pct(width_m)
         return 0.0 if value is None else value
 
-    def reward(self, progress_m: float, terminated: bool, status: ObjectStatus) -> float:
-        """``RewardSpec`` (vt_gym.tasks): progress along the motion, a time cost, and the episode-end terms."""
+    def reward(self, progress_m: float, terminated: bool, status: ObjectStatus,
+               events: Sequence[dict[str, Any]] = ()) -> float:
+        """``RewardSpec`` (vt_gym.tasks): progress along the motion, a time cost, the episode-end terms, and the
+        opt-in bonuses of this step's ``contact`` and ``grip`` events."""
         r = self.spec.reward
         reward = r.progress_gain_per_m * progress_m - r.time_penalty_per_s * self.control_dt
+        for event in events:
+            reward += r.contact_bonus * (event["name"] == "contact") + r.grip_bonus * (event["name"] == "grip")
         if terminated:
             reward += r.success_bonus * (self.termination_cause == "success")
             reward -= r.damage_penalty * status.damaged + r.drop_penalty * status.dropped
