@@ -8,7 +8,7 @@
 # touching the object while exploring is not punished more than the contact pays). Numbers written out (YAML 1.1).
 vt_gym/LiftGlass-v0: &ppo_features
   policy: MultiInputPolicy
-  n_timesteps: 200000
+  n_timesteps: 60000                # 100 % success on the held-out seeds from 30000 on (runs of issue 16)
   n_envs: 1
   env_kwargs:
     observation: features
