@@ -234,6 +234,26 @@ def test_rl_zoo_keys_that_evaluate_could_not_replay_are_refused():
     assert split_hyperparams({"normalize": False, "env_wrapper": None}).algo_kwargs == {}
 
 
+def test_rl_zoo_trains_from_the_feature_file(tmp_path):
+    """baselines/sb3/ppo_features.yml through rl_zoo3: its env_kwargs (feature observation, horizon, reward shaping)
+    reach gym.make; 256 steps."""
+    config = hyperparams_path("ppo").with_name("ppo_features.yml")
+    command = [
+        *[sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", TASK, "--gym-packages", "vt_gym"],
+        *["-conf", str(config), "-f", str(tmp_path), "-n", "256", "-params", "n_steps:128", "n_epochs:1"],
+        *["--eval-freq", "-1", "--seed", "0", "--device", "cpu", "--num-threads", "1"],
+    ]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    model = PPO.load(tmp_path / "ppo" / "vt_gym-LiftGlass-v0_1" / "vt_gym-LiftGlass-v0.zip", device="cpu")
+    assert model.num_timesteps == 256 and model.n_envs == 1
+    assert "tactile_left" not in model.observation_space.spaces
+    assert model.observation_space["tactile_slip_ratio"].shape == (2,)
+    assert _vt_gym_reading("ppo", TASK, config)[1]["env_kwargs"]["observation"] == "features"
+    for env_id in load_hyperparams_file(config):
+        assert _vt_gym_reading("ppo", env_id, config) == _rl_zoo_reading("ppo", env_id, config, tmp_path / "read")
+
+
 def test_rl_zoo_trains_from_the_same_file(tmp_path):
     """The README's rl_zoo3 command, with a 256-step budget (two 128-step rollouts of 2 envs, one epoch)."""
     command = [

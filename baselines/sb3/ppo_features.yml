@@ -29,3 +29,6 @@ vt_gym/LiftGlass-v0: &ppo_features
   vf_coef: 0.5
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=[64, 64])"
+
+vt_gym/LiftEgg-v0:                   # the slippery egg (friction 0.25, 60 g, breaks above 25 N): same recipe
+  <<: *ppo_features

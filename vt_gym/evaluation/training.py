@@ -102,7 +102,7 @@ def train(
     ``eval_episodes`` deterministic episodes on seeds ``eval_seed, eval_seed + 1, ...`` in an env made with the
     training's env kwargs (``max_episode_steps`` included).
     """
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     algo = algo.lower()
     if algo not in ALGOS:
         raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
@@ -181,7 +181,8 @@ def train(
         vec_env.close()
     sidecar = model_path.with_suffix(SIDECAR_SUFFIX)
     wall = time.perf_counter() - t0
-    _write_sidecar(sidecar, algo, env_id, kwargs, hp, model.num_timesteps, total, n_envs, seed, tb, wall)
+    _write_sidecar(sidecar, algo, env_id, kwargs, hp, model.num_timesteps, total, n_envs, seed, tb, wall,
+                   time.process_time() - cpu0)
     if progress:
         print(f"train: {model.num_timesteps} timesteps in {wall:.0f} s; model {model_path}", file=sys.stderr)
     return TrainResult(out, model_path, sidecar, int(model.num_timesteps), wall, resume_from)
@@ -237,6 +238,7 @@ def _write_sidecar(
     seed: int,
     tb: str | None,
     wall_time_s: float,
+    cpu_time_s: float,
 ) -> None:
     import stable_baselines3
     import torch
@@ -252,6 +254,9 @@ def _write_sidecar(
         "hyperparams": dict(hp),
         "tensorboard_dir": tb,
         "wall_time_s": round(wall_time_s, 1),  # this run (a resumed one: since it resumed), evaluations included
+        # CPU time of this process (with n_envs=1 all the work; not the workers' otherwise): unlike the wall time,
+        # not inflated by other load on the machine
+        "cpu_time_s": round(cpu_time_s, 1),
         "commit": _git_commit(),
         "stable_baselines3": stable_baselines3.__version__,
         "torch": torch.__version__,
