@@ -155,6 +155,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         hyperparams_file=args.hyperparams,
         eval_every=args.eval_every,
         eval_episodes=args.eval_episodes,
+        torch_threads=args.torch_threads or None,
     )
     print(f"model: {result.model_path} ({result.num_timesteps} timesteps, {result.wall_time_s:.0f} s)")
     return 0
@@ -309,6 +310,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--eval-every", type=int, help="timesteps between learning-curve evaluations on held-out seeds "
                                                    "(default: a tenth of the run; 0: none)")
     tr.add_argument("--eval-episodes", type=int, default=10, help="episodes per evaluation (default 10)")
+    tr.add_argument("--torch-threads", type=int, default=1,
+                    help="torch threads in the training process (default 1; 0: torch's default, one per core)")
     _add_set(tr)
     tr.set_defaults(func=_cmd_train)
 

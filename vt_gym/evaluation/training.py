@@ -90,6 +90,7 @@ def train(
     eval_every: int | None = None,
     eval_episodes: int = 10,
     eval_seed: int = DEFAULT_EVAL_SEED,
+    torch_threads: int | None = 1,
     progress: bool = True,
     verbose: int = 0,
 ) -> TrainResult:
@@ -100,7 +101,9 @@ def train(
     ``n_envs``, ``tactile_size`` -> tactile_width/height, ``env_kwargs``). ``checkpoint_every`` in timesteps
     (default: a tenth of the run). ``eval_every`` timesteps (default a tenth of the run; 0: no learning curve),
     ``eval_episodes`` deterministic episodes on seeds ``eval_seed, eval_seed + 1, ...`` in an env made with the
-    training's env kwargs (``max_episode_steps`` included).
+    training's env kwargs (``max_episode_steps`` included). ``torch_threads``: torch's intra-op threads in this
+    process (None: torch's default, one per core); 1 by default because the env and the update take turns, and the
+    small nets gain nothing from a second thread that spin-waits on a core the env (or another job) needs.
     """
     t0, cpu0 = time.perf_counter(), time.process_time()
     algo = algo.lower()
@@ -126,6 +129,12 @@ def train(
             raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
     if eval_episodes < 1:
         raise ValueError(f"eval_episodes must be an integer >= 1, got {eval_episodes!r}")
+    if torch_threads is not None and (not isinstance(torch_threads, int) or torch_threads < 1):
+        raise ValueError(f"torch_threads must be an integer >= 1 or None, got {torch_threads!r}")
+    if torch_threads is not None:
+        import torch
+
+        torch.set_num_threads(torch_threads)
 
     out = Path(out_dir)
     found = latest_checkpoint(out) if resume else None
@@ -257,6 +266,7 @@ def _write_sidecar(
         # CPU time of this process (with n_envs=1 all the work; not the workers' otherwise): unlike the wall time,
         # not inflated by other load on the machine
         "cpu_time_s": round(cpu_time_s, 1),
+        "torch_threads": torch.get_num_threads(),
         "commit": _git_commit(),
         "stable_baselines3": stable_baselines3.__version__,
         "torch": torch.__version__,
