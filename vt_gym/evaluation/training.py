@@ -106,6 +106,7 @@ def train(
     small nets gain nothing from a second thread that spin-waits on a core the env (or another job) needs.
     """
     t0, cpu0 = time.perf_counter(), time.process_time()
+    commit = _git_commit()  # at the start: the code this run trains with, whatever is committed while it runs
     algo = algo.lower()
     if algo not in ALGOS:
         raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
@@ -191,7 +192,7 @@ def train(
     sidecar = model_path.with_suffix(SIDECAR_SUFFIX)
     wall = time.perf_counter() - t0
     _write_sidecar(sidecar, algo, env_id, kwargs, hp, model.num_timesteps, total, n_envs, seed, tb, wall,
-                   time.process_time() - cpu0)
+                   time.process_time() - cpu0, commit)
     if progress:
         print(f"train: {model.num_timesteps} timesteps in {wall:.0f} s; model {model_path}", file=sys.stderr)
     return TrainResult(out, model_path, sidecar, int(model.num_timesteps), wall, resume_from)
@@ -248,6 +249,7 @@ def _write_sidecar(
     tb: str | None,
     wall_time_s: float,
     cpu_time_s: float,
+    commit: str | None,
 ) -> None:
     import stable_baselines3
     import torch
@@ -267,7 +269,7 @@ def _write_sidecar(
         # not inflated by other load on the machine
         "cpu_time_s": round(cpu_time_s, 1),
         "torch_threads": torch.get_num_threads(),
-        "commit": _git_commit(),
+        "commit": commit,
         "stable_baselines3": stable_baselines3.__version__,
         "torch": torch.__version__,
         "saved": time.strftime("%Y-%m-%dT%H:%M:%S"),
