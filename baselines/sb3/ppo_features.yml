@@ -32,3 +32,6 @@ vt_gym/LiftGlass-v0: &ppo_features
 
 vt_gym/LiftEgg-v0:                   # the slippery egg (friction 0.25, 60 g, breaks above 25 N): same recipe
   <<: *ppo_features
+
+vt_gym/UnplugSmoothConnector-v0:     # the smooth plug (1 N holding force): same recipe
+  <<: *ppo_features
