@@ -54,6 +54,10 @@ def trained(tmp_path_factory):
         "n_steps=256",
         "--checkpoint-every",
         "1024",
+        "--eval-every",
+        "1024",
+        "--eval-episodes",
+        "1",
         "--set",
         "max_episode_steps=300",
     ]
@@ -74,6 +78,12 @@ def test_train_writes_model_sidecar_and_checkpoints(trained):
     assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["model_1024_steps.zip", "model_2048_steps.zip"]
     monitor = (out / "monitor" / "from-0" / "0.monitor.csv").read_text().splitlines()
     assert len(monitor) > 2  # header lines + at least one finished 300-step episode
+    assert meta["wall_time_s"] > 0 and "commit" in meta
+    with (out / "learning_curve.csv").open() as fh:
+        curve = list(csv.DictReader(fh))
+    assert [int(row["timesteps"]) for row in curve] == [0, 1024, 2048]
+    assert all(row["mean_episode_length"] == "300.0" for row in curve)  # untrained: every episode is truncated
+    assert cv2.imread(str(out / "learning_curve.png")) is not None
 
 
 def test_train_refuses_to_overwrite_without_force(trained, capsys):
@@ -124,6 +134,7 @@ def test_resume_continues_from_the_latest_checkpoint(trained, tmp_path):
         n_envs=2,
         hyperparams={"n_steps": 256},
         env_kwargs={"max_episode_steps": 300},
+        eval_every=0,
         progress=False,
     )
     assert result.resumed_from is not None and result.num_timesteps == 2560
@@ -221,6 +232,26 @@ def test_rl_zoo_keys_that_evaluate_could_not_replay_are_refused():
     with pytest.raises(ValueError, match=r"\['frame_stack', 'normalize'\].*rl_zoo3.train"):
         split_hyperparams({"normalize": True, "frame_stack": 4, "policy": "MultiInputPolicy"})
     assert split_hyperparams({"normalize": False, "env_wrapper": None}).algo_kwargs == {}
+
+
+def test_rl_zoo_trains_from_the_feature_file(tmp_path):
+    """baselines/sb3/ppo_features.yml through rl_zoo3: its env_kwargs (feature observation, horizon, reward shaping)
+    reach gym.make; 256 steps."""
+    config = hyperparams_path("ppo").with_name("ppo_features.yml")
+    command = [
+        *[sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", TASK, "--gym-packages", "vt_gym"],
+        *["-conf", str(config), "-f", str(tmp_path), "-n", "256", "-params", "n_steps:128", "n_epochs:1"],
+        *["--eval-freq", "-1", "--seed", "0", "--device", "cpu", "--num-threads", "1"],
+    ]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    model = PPO.load(tmp_path / "ppo" / "vt_gym-LiftGlass-v0_1" / "vt_gym-LiftGlass-v0.zip", device="cpu")
+    assert model.num_timesteps == 256 and model.n_envs == 1
+    assert "tactile_left" not in model.observation_space.spaces
+    assert model.observation_space["tactile_slip_ratio"].shape == (2,)
+    assert _vt_gym_reading("ppo", TASK, config)[1]["env_kwargs"]["observation"] == "features"
+    for env_id in load_hyperparams_file(config):
+        assert _vt_gym_reading("ppo", env_id, config) == _rl_zoo_reading("ppo", env_id, config, tmp_path / "read")
 
 
 def test_rl_zoo_trains_from_the_same_file(tmp_path):

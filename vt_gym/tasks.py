@@ -28,6 +28,7 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 KINDS = ("unplug", "lift", "detach", "pick_from_bunch")
+OBSERVATION_MODES = ("images", "features", "both")
 CONTROL_RATE_TOLERANCE = 1e-9
 
 
@@ -71,6 +72,12 @@ class RewardSpec(Params, prefix="reward_"):
     time_penalty_per_s * control_dt. At the end: success_bonus on success; damage_penalty on damage, drop_penalty on
     a drop (both subtracted); and compression_penalty_per_pct * % compression beyond the gripper width at first
     contact, so a policy that squeezes harder than it needs to pays for it.
+
+    Opt-in shaping for learning (0 by default, so the reward above is unchanged): contact_bonus once per subtask at
+    its ``contact`` event (both fingers first touch the object) and grip_bonus once at its ``grip`` event (the
+    policy stops closing on it; vt_gym.environment.grasp_events). Both mark the steps of the paper's algorithm
+    (close until touch, stop) that a policy exploring at random rarely strings together before the lift pays;
+    being once per subtask they cannot be farmed by opening and closing again.
     """
 
     progress_gain_per_m: float = _reward_weight(100.0)
@@ -79,6 +86,29 @@ class RewardSpec(Params, prefix="reward_"):
     damage_penalty: float = _reward_weight(10.0)
     drop_penalty: float = _reward_weight(5.0)
     compression_penalty_per_pct: float = _reward_weight(0.05)
+    contact_bonus: float = _reward_weight(0.0)
+    grip_bonus: float = _reward_weight(0.0)
+
+
+@dataclass(frozen=True)
+class ObservationSpec(Params, prefix="observation_"):
+    """What the policy observes besides the proprioception (gym.make ``observation=...``; default the images).
+
+    ``images``: the two DIGIT frames (``tactile_left``/``tactile_right``, uint8 HxWx3). ``features``: instead of
+    them, what the paper's detector sees (vt_gym.environment.tactile_features): per sensor the change ratio
+    ``mean(C_t)`` against the no-contact reference (touch) and against the frame of the last width-target change
+    (slip), and the flags ``ratio >= tau_d``; the DIGITs still render, the images only stay out of the observation.
+    ``both``: images and features. The features need the DIGITs on (``tactile_enabled``).
+    tau_d: the flags' threshold on the fraction of changed pixels; 0.01 is the paper's tau_d,ini.
+    reference_frames, noise_frames: frames rendered at reset, gripper open and still, that give the no-contact
+        reference R (their mean, Eq. ref) and the noise threshold tau_n (Sec. III-A); the paper uses N=10 and
+        K=100, 10 keeps a reset cheap (each is one render per sensor).
+    """
+
+    mode: str = choice("images", OBSERVATION_MODES, flat_name="observation")
+    tau_d: float = number(0.01, 0.0, 1.0, low_open=True)
+    reference_frames: int = integer(10, 1, 1000)
+    noise_frames: int = integer(10, 1, 1000)
 
 
 @dataclass(frozen=True)
@@ -119,7 +149,7 @@ class PipelineSpec(Params):
 # The parameter groups a gym.make kwarg can name, by group name (the object and tactile groups follow from the spec).
 GROUPS: dict[str, type[Params]] = {
     "physics": PhysicsConfig, "motion": MotionSpec, "grasp": GraspSpec, "reward": RewardSpec, "robot": RobotParams,
-    "contact_truth": ContactTruthParams,
+    "contact_truth": ContactTruthParams, "observation": ObservationSpec,
 }
 
 
@@ -142,6 +172,7 @@ class TaskSpec(Params):
     robot: RobotParams
     contact_truth: ContactTruthParams  # the slip ground truth's thresholds (info["contact_truth"]); a [contact_truth]
     # table is optional, the defaults and their sources are in vt_gym.sim.contact_truth
+    observation: ObservationSpec  # what the policy observes ([observation] table optional; default the images)
     object_type: str = text(REQUIRED)
     object_params: dict[str, Any]
     tactile: dict[str, Any] = field(default_factory=dict)
@@ -162,6 +193,11 @@ class TaskSpec(Params):
         tactile = TactileSpec.create(**self.tactile)
         object.__setattr__(self, "tactile_spec", tactile)
         object.__setattr__(self, "tactile", {name: tactile.value(name) for name in self.tactile})
+        if self.observation.mode != "images" and not tactile.enabled:
+            raise ValueError(
+                f"observation={self.observation.mode!r} needs the DIGITs on (tactile_enabled=True): the features are "
+                "computed from their images; with tactile_enabled=False use observation='images'"
+            )
         self.make_object()  # validates the object's parameters now, not at the first reset
 
     @property
