@@ -283,6 +283,11 @@ def _git_commit() -> str | None:
 
     root = Path(__file__).resolve().parents[2]
     try:
+        top = subprocess.run(["git", "rev-parse", "--show-toplevel"], cwd=root, capture_output=True, text=True,
+                             timeout=10)
+        # an installed package may sit inside someone else's repository (a venv in a project): not our commit
+        if top.returncode != 0 or Path(top.stdout.strip()).resolve() != root:
+            return None
         head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
         if head.returncode != 0:
             return None
