@@ -268,3 +268,23 @@ def test_rl_zoo_trains_from_the_same_file(tmp_path):
     assert model.num_timesteps == 256 and model.n_steps == 128 and model.n_envs == 2
     assert _cnn_output_dim(model) == 64 and model.batch_size == 64  # the rest from the file
     assert model.observation_space["tactile_left"].shape == (3, 48, 64)  # env_kwargs reached gym.make
+
+
+def test_compare_keeps_each_policys_own_observation_and_shares_the_world():
+    """A feature-observing model and the image-reading baseline run on the same world and reward, each observing
+    its own way; a physical parameter they need differently is refused by name."""
+    from vt_gym.evaluation.comparison import _shared_env_kwargs
+    from vt_gym.evaluation.policy_spec import PolicySpec
+
+    baseline = PolicySpec("baseline", name="baseline")
+    model = PolicySpec("factory", object, name="model", env_kwargs={
+        "observation": "features", "tactile_width": 64, "tactile_height": 48, "reward_grip_bonus": 1.0,
+        "max_episode_steps": 300})
+    # the task's own horizon, not the training's 300 steps; the reward is shared, so both returns are on one scale
+    assert _shared_env_kwargs(baseline, model, {}) == {"reward_grip_bonus": 1.0}
+    assert _shared_env_kwargs(baseline, model, {"max_episode_steps": 9000}) == {
+        "reward_grip_bonus": 1.0, "max_episode_steps": 9000}
+    heavy = PolicySpec("factory", object, name="heavy", env_kwargs={"mass_kg": 0.2})
+    light = PolicySpec("factory", object, name="light", env_kwargs={"mass_kg": 0.1})
+    with pytest.raises(ValueError, match="different env parameter mass_kg"):
+        _shared_env_kwargs(heavy, light, {})

@@ -2,8 +2,13 @@
 
 Each policy gets a full evaluation folder (a/ and b/, as ``evaluate`` writes them); the comparison adds
 comparison.csv, comparison.md and comparison.png. Rates use Wilson intervals, means Student's t (see stats.py).
-Both policies run on the same env kwargs: a learned model's training image size is applied to both, since the
-baseline works at any resolution; two models needing different sizes cannot be compared on identical envs.
+Both policies run on identical worlds: the same tasks, seeds and physical parameters. How each policy observes the
+world (the DIGIT image size, ``observation`` images/features) is its own: it does not change the physics, and a
+model must see what it was trained on while the paper's controller keeps its 320x240 images. The reward
+(``reward_*``, what a learner was paid) is shared like the world's parameters, so both returns are on one scale.
+A model's training horizon (``max_episode_steps``, often shorter than the task's) is not imposed on either: the
+task's own applies unless the user sets one. Any other parameter the two policies need differently cannot be
+compared on identical worlds.
 """
 
 from __future__ import annotations
@@ -34,14 +39,29 @@ class CompareResult:
     b: EvaluationResult
 
 
+# Per-policy env parameters: how a policy observes, never the world itself.
+PER_POLICY_PREFIXES = ("observation",)
+PER_POLICY_KEYS = frozenset({"tactile_width", "tactile_height"})
+# A learner's training horizon: the comparison runs the task's own (or the user's).
+TRAINING_ONLY_KEYS = frozenset({"max_episode_steps"})
+
+
+def is_per_policy(key: str) -> bool:
+    return key in PER_POLICY_KEYS or key.startswith(PER_POLICY_PREFIXES)
+
+
 def _shared_env_kwargs(a: PolicySpec, b: PolicySpec, user: Mapping[str, Any]) -> dict[str, Any]:
+    """The world's parameters (and reward) both policies run on; each policy's own observation keys stay its own."""
     for key in set(a.env_kwargs) & set(b.env_kwargs):
-        if a.env_kwargs[key] != b.env_kwargs[key] and key not in user:
+        if (a.env_kwargs[key] != b.env_kwargs[key] and key not in user and not is_per_policy(key)
+                and key not in TRAINING_ONLY_KEYS):
             raise ValueError(
                 f"policies need different env parameter {key}: {a.name} {a.env_kwargs[key]!r}, "
                 f"{b.name} {b.env_kwargs[key]!r}; they cannot run on identical envs"
             )
-    return {**a.env_kwargs, **b.env_kwargs, **user}
+    world = {k: v for k, v in {**a.env_kwargs, **b.env_kwargs}.items()
+             if not is_per_policy(k) and k not in TRAINING_ONLY_KEYS}
+    return {**world, **user}
 
 
 def compare(
@@ -77,7 +97,9 @@ def compare(
     res_b = evaluate(spec_b, out_dir=out / "b", title=f"B: {spec_b.name}", **common)
     rows = comparison_rows(res_a.records, res_b.records)
     _write_csv(out / "comparison.csv", rows)
-    (out / "comparison.md").write_text(comparison_markdown(rows, spec_a.name, spec_b.name, res_a, shared))
+    own = {spec.name: {k: v for k, v in spec.env_kwargs.items() if is_per_policy(k) and k not in shared}
+           for spec in (spec_a, spec_b)}
+    (out / "comparison.md").write_text(comparison_markdown(rows, spec_a.name, spec_b.name, res_a, shared, own))
     comparison_plot(rows, spec_a.name, spec_b.name, out / "comparison.png")
     return CompareResult(out, rows, res_a, res_b)
 
@@ -136,14 +158,18 @@ def _cell(row: Mapping[str, Any], side: str) -> str:
 
 
 def comparison_markdown(
-    rows: Sequence[Mapping[str, Any]], name_a: str, name_b: str, res_a: EvaluationResult, env_kwargs: Mapping
+    rows: Sequence[Mapping[str, Any]], name_a: str, name_b: str, res_a: EvaluationResult, env_kwargs: Mapping,
+    own: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> str:
+    """``own``: each policy's own observation parameters (see the module docstring), by policy name."""
     seeds = sorted({r["seed"] for r in res_a.records})
+    own_lines = [f"- {name}'s own observation parameters: {dict(kw)}" for name, kw in (own or {}).items() if kw]
     lines = [
         f"# Comparison: A = {name_a}, B = {name_b}",
         "",
         f"Identical tasks, seeds {seeds} and env kwargs {dict(env_kwargs) or '{}'}. Value [95% interval]: "
         "Wilson for rates, Student's t for means.",
+        *own_lines,
         "",
         "| task | metric | A | B |",
         "|---|---|---|---|",
