@@ -52,7 +52,8 @@ def test_baseline_succeeds_without_damage(env_id):
     assert subtask["tightenings"] == policy.slip_count
 
 
-def _rigid_slip_means() -> dict[str, float]:
+@pytest.fixture(scope="module")
+def rigid_slip_means() -> dict[str, float]:
     """Mean baseline slip count per rigid task over seeds 0-2 (each episode must succeed undamaged)."""
     means = {}
     for env_id in RIGID:
@@ -63,11 +64,6 @@ def _rigid_slip_means() -> dict[str, float]:
             slips.append(policy.slip_count)
         means[env_id] = float(np.mean(slips))
     return means
-
-
-@pytest.fixture(scope="module")
-def rigid_slip_means() -> dict[str, float]:
-    return _rigid_slip_means()
 
 
 @pytest.mark.slow

@@ -76,17 +76,18 @@ class TactileFeatures:
         step (or the episode starts), so this frame becomes the slip detectors' reference."""
         if len(frames) != len(self._touch):
             raise RuntimeError("TactileFeatures.update before calibrate (or with another number of sensors)")
-        touch_ratio, slip_ratio = [], []
+        touch_ratio, slip_ratio, touch_flags, slip_flags = [], [], [], []
         for frame, touch, slip in zip(frames, self._touch, self._slip):
-            touch.update(frame)
+            touched = touch.update(frame)  # the detector's own mean(C_t) >= tau_d
             if retake_holding_reference:
                 slip.reset(frame)  # ratio 0 and the previous binary image cleared, as the controller's state 3
+                slipped = False
             else:
-                slip.update(frame)
+                slipped = slip.update(frame)
             touch_ratio.append(touch.ratio)
             slip_ratio.append(slip.ratio)
-        touch_flags = [r >= self.tau_d for r in touch_ratio]
-        slip_flags = [t and r >= self.tau_d for t, r in zip(touch_flags, slip_ratio)]
+            touch_flags.append(touched)
+            slip_flags.append(touched and slipped)
         return {
             "tactile_touch_ratio": np.array(touch_ratio, np.float32),
             "tactile_slip_ratio": np.array(slip_ratio, np.float32),

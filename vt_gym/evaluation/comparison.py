@@ -50,17 +50,20 @@ def is_per_policy(key: str) -> bool:
     return key in PER_POLICY_KEYS or key.startswith(PER_POLICY_PREFIXES)
 
 
+def _is_world(key: str) -> bool:
+    """A parameter both policies must share: neither how one observes nor a learner's training horizon."""
+    return not is_per_policy(key) and key not in TRAINING_ONLY_KEYS
+
+
 def _shared_env_kwargs(a: PolicySpec, b: PolicySpec, user: Mapping[str, Any]) -> dict[str, Any]:
     """The world's parameters (and reward) both policies run on; each policy's own observation keys stay its own."""
     for key in set(a.env_kwargs) & set(b.env_kwargs):
-        if (a.env_kwargs[key] != b.env_kwargs[key] and key not in user and not is_per_policy(key)
-                and key not in TRAINING_ONLY_KEYS):
+        if a.env_kwargs[key] != b.env_kwargs[key] and key not in user and _is_world(key):
             raise ValueError(
                 f"policies need different env parameter {key}: {a.name} {a.env_kwargs[key]!r}, "
                 f"{b.name} {b.env_kwargs[key]!r}; they cannot run on identical envs"
             )
-    world = {k: v for k, v in {**a.env_kwargs, **b.env_kwargs}.items()
-             if not is_per_policy(k) and k not in TRAINING_ONLY_KEYS}
+    world = {k: v for k, v in {**a.env_kwargs, **b.env_kwargs}.items() if _is_world(k)}
     return {**world, **user}
 
 
