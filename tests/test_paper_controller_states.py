@@ -232,11 +232,14 @@ def test_slip_on_either_sensor_reverses_tightens_and_doubles_tau_d(
     assert ctrl.k_s == 2.0 and ctrl.tau_d == pytest.approx(0.02)
     # 5: went back to the segment start (within 0.2 mm)
     assert np.linalg.norm(rec.world.ee - start) <= 0.0002 + 1e-9
-    # 6: tightened by exactly 1 mm, in 2 steps of the 0.5 mm per-step maximum
+    # 6: the gripper's move(): 1 s of command latency holding still (60 frames), then exactly 1 mm at the paper's
+    # 1.5 mm/s (40 frames of 0.025 mm, 0.05 of the 0.5 mm per-step maximum)
     tighten = rec.actions_in(S.TIGHTEN)
-    assert len(tighten) == 2
-    for a in tighten:
-        np.testing.assert_allclose(a, [0.0, 0.0, 0.0, -1.0])
+    assert len(tighten) == 60 + 40
+    for a in tighten[:60]:
+        np.testing.assert_array_equal(a, [0.0, 0.0, 0.0, 0.0])
+    for a in tighten[60:]:
+        np.testing.assert_allclose(a, [0.0, 0.0, 0.0, -0.05], rtol=1e-6)
     assert width_before - rec.world.width == pytest.approx(0.001)
     # 3 -> 4: new references with the shifted disc, so the motion continues without slip
     np.testing.assert_allclose(ctrl.segment_start, rec.world.ee, atol=1e-6)
@@ -273,9 +276,9 @@ def test_no_reverse_when_task_says_so() -> None:
     rec.world.shift[1] = 12
     rec.run_until(lambda c: c.slip_count == 1)
     slip_step = rec.trace[-1]
-    # the slip frame goes straight to tightening: no motion back
+    # the slip frame goes straight to tightening (its command latency first: holding still), no motion back
     assert slip_step[0] is S.TIGHTEN
-    np.testing.assert_allclose(slip_step[2], [0.0, 0.0, 0.0, -1.0])
+    np.testing.assert_array_equal(slip_step[2], [0.0, 0.0, 0.0, 0.0])
     assert rec.world.ee[2] >= ee_before[2]
     assert not rec.actions_in(S.REVERSE)
 
@@ -348,9 +351,14 @@ def test_speed_beyond_per_step_limit_is_scaled_with_one_warning() -> None:
 
 
 def test_tighten_spread_over_steps_needed_by_width_limit() -> None:
-    ctrl = make_controller(max_width_step_m=0.0003)
-    assert ctrl._tighten_steps == 4  # ceil(1 mm / 0.3 mm)
+    # a tightening speed beyond the per-step limit: the limit sets the pace
+    ctrl = make_controller(max_width_step_m=0.0003, tighten_speed_m_s=1.0, gripper_command_latency_s=0.0)
+    assert ctrl._tighten_steps == 4 and ctrl._latency_steps == 0  # ceil(1 mm / 0.3 mm)
     assert ctrl._tighten_action * 4 * 0.0003 == pytest.approx(-0.001)
+    # the default pace: the paper's 1.5 mm/s, 1 mm in 0.67 s, after a command latency of 1 s
+    ctrl = make_controller(max_width_step_m=0.0003)
+    assert ctrl._tighten_steps == 40 and ctrl._latency_steps == 60
+    assert ctrl._tighten_action * 40 * 0.0003 == pytest.approx(-0.001)
 
 
 @pytest.mark.parametrize(

@@ -52,11 +52,12 @@ class GraspSpec(Params):
     pregrasp_jitter_m: each reset offsets the hand from the object's grasp point by a uniform draw in
         [-jitter, jitter] along world x and z (not along the closing axis y) from the env's np_random, the
         run-to-run variation of a real pre-grasp pose
-        (the paper repeats each task 3 times from a pre-grasping pose; 1 mm is a careful placement).
+        (the paper repeats each task 3 times from a pre-grasping pose and placed the objects by hand; we assume
+        +-2 mm, a careful placement by hand).
     """
 
     pregrasp_width_m: float = number(0.03, 0.001, 0.08)
-    pregrasp_jitter_m: float = number(0.001, 0.0, 0.005)
+    pregrasp_jitter_m: float = number(0.002, 0.0, 0.005)
 
 
 def _reward_weight(default: float) -> Any:

@@ -21,7 +21,7 @@ from vt_gym.tasks import TaskSpec
 
 # Which of the object's events (ObjectStatus) completes a task of each kind. The bunch has none: its task ends after
 # its last berry is carried (vt_gym.environment.bunch_task).
-GOAL_EVENTS = {"unplug": "unplugged", "lift": "lifted", "detach": "carried"}
+GOAL_EVENTS = {"unplug": "carried", "lift": "lifted", "detach": "carried"}
 
 Command = tuple[float, float, float, float]  # (dx, dy, dz, dwidth) in [-1, 1], as the action
 

@@ -15,8 +15,9 @@ States (:class:`ControllerState`), one tactile frame per control step:
 4. MANIPULATE - move along the task's direction at its speed, slip detection on both sensors.
 5. REVERSE - after a slip by EITHER sensor, move back to where this manipulation segment
    started (skipped when the task has ``reverse_on_slip = False``, e.g. transport).
-6. TIGHTEN - lower the width target by ``tighten_step_m``, over as many steps as the
-   per-step limit ``max_width_step_m`` needs.
+6. TIGHTEN - the real gripper's move(): hold still for ``gripper_command_latency_s`` (the Franka Hand's command
+   latency), then lower the width target by ``tighten_step_m`` at ``tighten_speed_m_s`` (within the per-step limit
+   ``max_width_step_m``).
 7. GAIN - ``k_s *= threshold_gain``; ``tau_d = min(k_s * tau_d_ini, tau_d_max)``; back to 3.
 
 States 0-4 consume the frame they read and act on it; a change they decide takes effect
@@ -117,6 +118,8 @@ class ControllerParams(Params):
     reverse_tolerance_m: float = number(REQUIRED, 0.0, 0.1, low_open=True)
     settle_frames: int = integer(REQUIRED, 0, whole_floats=False)
     settle_tolerance_m: float = number(REQUIRED, 0.0, 0.01, low_open=True)
+    tighten_speed_m_s: float = number(REQUIRED, 1e-6, 1.7)  # at least 1 um/s, as the per-step limits
+    gripper_command_latency_s: float = number(REQUIRED, 0.0, 10.0)  # 0: the move starts at once
 
 
 def _scale_to_limit(action: np.ndarray) -> np.ndarray:
@@ -154,6 +157,8 @@ class PaperController:
         reverse_tolerance_m: float = 0.0002,
         settle_frames: int = 3,
         settle_tolerance_m: float = 5.0e-6,
+        tighten_speed_m_s: float = 0.0015,
+        gripper_command_latency_s: float = 1.0,
         sensor_keys: Sequence[str] = SENSOR_KEYS,
     ) -> None:
         self.params = ControllerParams(
@@ -162,7 +167,8 @@ class PaperController:
             tau_d_ini=tau_d_ini, noise_frames=noise_frames, reference_frames=reference_frames,
             closing_speed_m_s=closing_speed_m_s, tighten_step_m=tighten_step_m, threshold_gain=threshold_gain,
             tau_d_max=tau_d_max, reverse_tolerance_m=reverse_tolerance_m, settle_frames=settle_frames,
-            settle_tolerance_m=settle_tolerance_m,
+            settle_tolerance_m=settle_tolerance_m, tighten_speed_m_s=tighten_speed_m_s,
+            gripper_command_latency_s=gripper_command_latency_s,
         )
         for f in fields(self.params):
             setattr(self, f.name, getattr(self.params, f.name))
@@ -190,9 +196,11 @@ class PaperController:
                 "closing_speed_m_s * control_dt exceeds max_width_step_m",
             )[0]
         )
-        self._tighten_steps = math.ceil(
-            self.tighten_step_m / self.max_width_step_m - 1e-9
-        )
+        # Tightening (state 6) as the real gripper's move(): first the command latency (frames of holding still),
+        # then the step at tighten_speed_m_s, which the per-step limit may slow further.
+        self._latency_steps = round(self.gripper_command_latency_s / self.control_dt)
+        tighten_step_per_frame_m = min(self.tighten_speed_m_s * self.control_dt, self.max_width_step_m)
+        self._tighten_steps = math.ceil(self.tighten_step_m / tighten_step_per_frame_m - 1e-9)
         self._tighten_action = (
             -self.tighten_step_m / self._tighten_steps / self.max_width_step_m
             if self._tighten_steps
@@ -279,6 +287,7 @@ class PaperController:
         self._touched = [False] * n
         self._segment_start: np.ndarray | None = None
         self._settle_waited, self._still_frames, self._last_width = 0, 0, None
+        self._latency_left = 0
         self._tighten_left = 0
         self._subtasks_started = 0
 
@@ -412,6 +421,7 @@ class PaperController:
         if new is ControllerState.REFERENCE_HOLD:
             self._settle_waited, self._still_frames, self._last_width = 0, 0, None
         elif new is ControllerState.TIGHTEN:
+            self._latency_left = self._latency_steps
             self._tighten_left = self._tighten_steps
 
     def _frames(self, obs: Mapping[str, Any]) -> list[np.ndarray]:
@@ -541,6 +551,9 @@ class PaperController:
         return None
 
     def _tighten(self, obs: Mapping[str, Any]) -> np.ndarray | None:
+        if self._latency_left > 0 and self._tighten_steps > 0:
+            self._latency_left -= 1
+            return self._hold()
         if self._tighten_left > 0:
             self._tighten_left -= 1
             return self._grip(self._tighten_action)

@@ -36,7 +36,8 @@ class ObjectStatus:
 
     unplugged: the plug has left its socket (pulled out by more than its insertion depth).
     lifted: the object is held between the gels and has risen by its ``lift_height_m``.
-    carried: the fruit has come off its stem and is held ``success_distance_m`` from where it hung.
+    carried: the fruit has come off its stem and is held ``success_distance_m`` from where it hung, or the plug is
+        out of its socket and held ``carry_distance_m`` beyond.
     ``damage_cause`` is a short human text, '' if intact.
     """
 

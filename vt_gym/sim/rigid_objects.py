@@ -195,6 +195,7 @@ class ConnectorParams(Params):
     depth_m: float = number(0.016, 0.0, 0.1, low_open=True)  # along world x
     grip_height_m: float = number(0.03, 0.0, 0.2, low_open=True)  # part above the socket
     insertion_depth_m: float = number(0.01, 0.0, 0.1, low_open=True)  # pulled out past this: unplugged
+    carry_distance_m: float = number(0.0, 0.0, 0.3)  # held this far beyond the unplug: carried (the task's success)
     mass_kg: float = _mass(0.012)
     friction: float = _friction(1.0)
     holding_force_n: float = number(12.0, 0.0, 500.0)
@@ -214,6 +215,7 @@ class Connector(_RigidObject):
     ``holding_force_n`` holds the plug like a stiff spring (stiction); once the constraint saturates, its anchor
     slides along with the plug, keeping the force at the cap (kinetic friction) instead of springing the plug back.
     Removed once the plug is out past the insertion depth: unplugged; ``rearm`` creates it anew for the next episode.
+    Carried (the unplug task's success) once held ``carry_distance_m`` above where it came out.
     """
 
     def __init__(self, **params: float) -> None:
@@ -322,6 +324,8 @@ class Connector(_RigidObject):
                         self._hold_cid, jointChildPivot=[x, y, self._anchor_z], maxForce=self.params.holding_force_n
                     )
                 self._status.extra["socket_force_n"] = float(abs(force_z))
+        elif self._status.extra.get("held") and lift >= self.params.insertion_depth_m + self.params.carry_distance_m:
+            self._status.carried = True
         self._last_z = pos[2]
         self._status.extra["unplugged_m"] = float(lift)
 
