@@ -20,6 +20,9 @@ from vt_gym.tasks import load_task
 
 NO_DIGITS = {"tactile_enabled": False}  # the ground truth reads the physics, not the images
 THRESHOLD_M_S = 1e-3  # the default slip_speed_threshold_m_s
+# The ground truth's own tests lift and pull at 5 mm/s, five times its threshold, as the tasks did before issue #15:
+# at the tasks' 1 mm/s (fitted to Table I durations) a fully sliding object slides at the threshold itself (README).
+PULL = {"motion_speed_m_s": 0.005}
 PER_FINGER = ("touching", "normal_force_n", "first_touch_time_s", "first_touch_force_n", "slip_speed_m_s",
               "slip_distance_m", "slipping")
 
@@ -72,7 +75,7 @@ def _assert_consistent(truth: dict[str, Any], time_s: float) -> None:
 
 # ------------------------------------------------------------------------------------------------ rigid objects
 def test_a_firm_grip_touches_with_both_fingers_and_does_not_slip_still_or_lifting():
-    env = gym.make("vt_gym/LiftEgg-v0", **NO_DIGITS)
+    env = gym.make("vt_gym/LiftEgg-v0", **PULL, **NO_DIGITS)
     try:
         obs, _ = env.reset(seed=0)
         policy = _scripted(env)  # closes, squeezes 4 mm (about 4.7 N a finger on the egg), holds 0.3 s, lifts
@@ -91,9 +94,11 @@ def test_a_firm_grip_touches_with_both_fingers_and_does_not_slip_still_or_liftin
             assert min(truth["normal_force_n"]) > 2.0
             assert truth["slipping"] == [False, False]
         # measured: the creep of a firm grip in the compliant hand, 0.31 mm/s for the one step in which the egg leaves
-        # its cup, up to 0.17 mm/s otherwise (0.22 and 0.05 mm/s with the joint-controlled arm)
+        # its cup, up to 0.17 mm/s otherwise (0.22 and 0.05 mm/s with the joint-controlled arm); it depends on where
+        # the fingers hold the egg: 0.42-0.47 mm/s for this seed's grasp offsets since issue #15 item 3 drew the
+        # pre-grasp jitter (+-2 mm) after the egg's mass (the bound was 0.4x the threshold for the one offset before)
         speeds = [max(info["contact_truth"]["slip_speed_m_s"]) for info in infos]
-        assert max(speeds) < 0.4 * THRESHOLD_M_S, sorted(speeds)[-3:]
+        assert max(speeds) < 0.5 * THRESHOLD_M_S, sorted(speeds)[-3:]
         assert max(infos[-1]["contact_truth"]["slip_distance_m"]) < 1e-4  # over 1.8 s of holding and lifting
     finally:
         env.close()
@@ -101,7 +106,7 @@ def test_a_firm_grip_touches_with_both_fingers_and_does_not_slip_still_or_liftin
 
 def _sliding_egg(**overrides: Any):
     """A slippery egg (friction 0.08) in a 1 mm squeeze: the fingers slide up over it while it stays in its cup."""
-    env = gym.make("vt_gym/LiftEgg-v0", friction=0.08, **NO_DIGITS, **overrides)
+    env = gym.make("vt_gym/LiftEgg-v0", friction=0.08, **NO_DIGITS, **{**PULL, **overrides})
     obs, _ = env.reset(seed=0)
     policy = _scripted(env, squeeze_m=0.001)
     obs, infos = _step_until(env, policy, obs, "move")
@@ -291,7 +296,7 @@ def test_a_gripped_grape_touches_holds_and_slips_with_a_slippery_skin():
     """A firm squeeze holds the grape still on its stem. With a slippery skin and a light squeeze the fingers slide
     over it as they pull (the berry stays on its pedicel, and rolls: its pressed node crosses the pad sideways)."""
     for friction, slides in ((0.6, False), (0.15, True)):
-        env = gym.make("vt_gym/DetachWhiteGrape-v0", friction=friction, **NO_DIGITS)
+        env = gym.make("vt_gym/DetachWhiteGrape-v0", friction=friction, **PULL, **NO_DIGITS)
         try:
             obs, _ = env.reset(seed=0)
             policy = _scripted(env, squeeze_m=0.004 if not slides else 0.0005, closing_speed_m_s=0.04)

@@ -80,11 +80,11 @@ def test_slip_counts_rank_as_in_table_1_partly_fitted(rigid_slip_means):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "the simulation disagrees with the paper (egg 1 >= glass 0.67): with the compliant hand one glass seed slips "
-    "once and the egg never needs a tightening (its squeeze at touch holds it); README, Table I"))
 def test_the_egg_slips_at_least_as_often_as_the_glass_as_in_table_1(rigid_slip_means):
-    """Paper Table I: egg (1) >= glass (0.67), a prediction (nothing was fitted to it)."""
+    """Paper Table I: egg (1) >= glass (0.67), a prediction (nothing was fitted to it).
+
+    It holds as 0 >= 0 with the paper's timing (issue #15): neither lift needs a tightening (README, Table I). With the
+    earlier 5 mm/s pull one glass seed slipped once and this was an expected failure."""
     egg, glass = rigid_slip_means["vt_gym/LiftEgg-v0"], rigid_slip_means["vt_gym/LiftGlass-v0"]
     assert egg >= glass, rigid_slip_means
 

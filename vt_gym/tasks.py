@@ -181,6 +181,8 @@ class TaskSpec(Params):
     pipeline: PipelineSpec | None = None  # only for kind "pick_from_bunch"
     randomize: dict[str, Any] = field(default_factory=dict)  # [randomize]: factor ranges per object parameter (the
     # env validates them: vt_gym.environment.randomization)
+    controller: dict[str, Any] = field(default_factory=dict)  # [controller]: this task's exceptions to the paper's
+    # controller defaults (baselines/paper_controller.toml), each with its reason in the spec; PaperController.from_env
     tactile_spec: TactileSpec = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -298,11 +300,23 @@ def load_task(name_or_path: str | Path) -> TaskSpec:
             source=str(path),
             pipeline=build_dataclass(PipelineSpec, raw["pipeline"], "pipeline") if "pipeline" in raw else None,
             randomize=dict(raw.get("randomize", {})),
+            controller=_controller_table(raw.get("controller", {}), path),
         )
     except KeyError as missing:
         raise ValueError(f"task spec {path} lacks the required key {missing}") from None
     except ValueError as error:
         raise ValueError(f"task spec {path}: {error}") from None
+
+
+def _controller_table(table: Any, path: Path) -> dict[str, Any]:
+    """A spec's [controller] table: names of PaperController parameters (values are checked where it is built)."""
+    from vt_gym.policies.paper_controller import PaperController  # the controller only where a spec names one
+
+    allowed = PaperController.parameter_names()
+    unknown = sorted(set(table) - set(allowed))
+    if unknown:
+        raise ValueError(f"[controller]: unknown PaperController parameter(s) {unknown}; allowed: {allowed}")
+    return dict(table)
 
 
 def task_files() -> list[Path]:

@@ -229,7 +229,8 @@ class PaperController:
     @classmethod
     def from_env(cls, env: Any, **overrides: Any) -> PaperController:
         """Build for ``env``: step limits from ``env.unwrapped``, motion from its ``task``,
-        the paper's parameters from baselines/paper_controller.toml, then ``overrides``."""
+        the paper's parameters from baselines/paper_controller.toml, the task spec's ``[controller]`` exceptions
+        (if any, each with its reason in envs/*.toml), then ``overrides``."""
         allowed = cls.parameter_names()
         unknown = sorted(set(overrides) - set(allowed))
         if unknown:
@@ -253,7 +254,8 @@ class PaperController:
                 "max_width_step_m and env.unwrapped.task.motion_direction, "
                 f"motion_speed_m_s, reverse_on_slip: {exc}"
             ) from exc
-        params = {**load_defaults(), **from_env, **overrides}
+        spec = getattr(task, "spec", None)
+        params = {**load_defaults(), **dict(getattr(spec, "controller", {}) or {}), **from_env, **overrides}
         return cls(**params)
 
     @staticmethod
