@@ -28,12 +28,13 @@ NEIGHBOUR_STEPS = NEIGHBOUR_UPDATE_STEPS  # physics steps after which every neig
 
 @pytest.fixture
 def reset_env():
-    """The env after its reset and the scripted approach to the first berry's pre-grasp (the first subtask)."""
+    """The env after its reset, the transit from the park pose and the scripted approach to the first berry's
+    pre-grasp (the first subtask)."""
     env = gym.make(ENV_ID)
     _, info = env.reset(seed=0)
-    assert info["phase"] == "approach" and info["subtasks"][0]["outcome"] == "pending"
-    while info["phase"] == "approach":
-        _, _, terminated, _, info = env.step(np.ones(4, dtype=np.float32))  # overridden by the approach
+    assert info["phase"] == "transit" and info["subtasks"][0]["outcome"] == "pending"
+    while info["phase"] in ("transit", "approach"):
+        _, _, terminated, _, info = env.step(np.ones(4, dtype=np.float32))  # overridden by the transit, approach
         assert info["action_overridden"] or info["phase"] == "manipulate"
         assert not terminated
     assert [e["name"] for e in info["events"]] == ["subtask_start"] and info["subtasks"][0]["outcome"] == "running"
@@ -185,7 +186,35 @@ def test_seeded_episode_picks_three_berries_without_damage():
         assert 5.0 < t["compression_pct"] < 35.0
         assert t["peak_compression_strain"] < 0.30  # below the burst strain
         assert 5.0 < t["duration_s"] < 80.0
+        # the moves between berries run through the physics, timed apart from the manipulation (issue #15 item 9)
+        assert t["transit_s"] > 1.0 and t["approach_s"] > 0.5 and t["carry_release_s"] > 0.5, t
+    moving = sum(t["transit_s"] + t["approach_s"] + t["carry_release_s"] for t in targets)
+    assert r["duration_s"] == pytest.approx(sum(t["duration_s"] for t in targets) + moving, abs=0.1)
     assert len(result.grasp_plans) == 3 and all(p["chosen"] is not None for p in result.grasp_plans)
+
+
+def test_the_hand_reaches_the_first_berry_through_the_physics_and_the_bunch_collides():
+    """Issue #15 item 9: no teleport from the park pose to the pre-grasp; the rachis and pedicels have colliders."""
+    env = gym.make(ENV_ID, tactile_enabled=False)
+    try:
+        _, info = env.reset(seed=0)
+        robot, task = env.unwrapped.scene.robot, env.unwrapped.task
+        step_m = env.unwrapped.max_ee_step_m
+        path = [robot.ee_position_m()]
+        while info["phase"] in ("transit", "approach"):
+            _, _, terminated, _, info = env.step(np.zeros(4, dtype=np.float32))
+            assert not terminated, info
+            path.append(robot.ee_position_m())
+        moves = np.linalg.norm(np.diff(path, axis=0), axis=1)
+        assert moves.max() < 1.5 * step_m  # at most the arm's 0.1 m/s (and the compliant hand's lag): no jump
+        assert np.linalg.norm(path[-1] - path[0]) > 0.2  # from the park pose above and behind the bunch
+        assert info["time_s"] > 3.0
+        bunch, client = task.bunch, env.unwrapped.scene.client
+        for body in (*bunch.marker_ids, *(b.pedicel_id for b in bunch.berries)):
+            assert client.getCollisionShapeData(body, -1), body  # the rachis, its lateral and every pedicel
+        assert bunch.basket_id >= 0
+    finally:
+        env.close()
 
 
 def test_controller_restart_for_a_new_berry_keeps_calibration_and_counts():

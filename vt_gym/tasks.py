@@ -129,6 +129,12 @@ class PipelineSpec(Params):
         adds to a grasp's score (score = cos(angle to the reference) + 20 per m of clearance).
     retreat_distance_m, approach_speed_m_s: the gripper is placed this far back along the approach and moves in on a
         straight line at this speed (simulated), so a pre-grasp is reached through free space.
+    transit_speed_m_s: every other move of the hand between berries (park -> in front of the bunch -> the retreat
+        pose; the picked berry to the basket; the basket -> park) runs through the physics at this speed, the hand's
+        orientation turning along each leg; transit_clearance_m: the hand comes down in front of the bunch this far
+        beyond the retreat pose before it turns in; basket_distance_m, basket_drop_m: the basket lies this far in front
+        of the bunch (along its front direction) and its opening this far below the bunch's position, where the
+        picked berry is released.
     """
 
     camera_distance_m: float = number(0.35, 0.1, 2.0)
@@ -145,6 +151,10 @@ class PipelineSpec(Params):
     grasp_clearance_cap_m: float = number(0.02, 0.0, 0.05)
     retreat_distance_m: float = number(0.06, 0.02, 0.2)
     approach_speed_m_s: float = number(0.05, 0.001, 0.1)
+    transit_speed_m_s: float = number(0.1, 0.001, 0.1)
+    transit_clearance_m: float = number(0.1, 0.0, 0.3)
+    basket_distance_m: float = number(0.12, 0.05, 0.3)
+    basket_drop_m: float = number(0.06, 0.0, 0.2)
 
 
 # The parameter groups a gym.make kwarg can name, by group name (the object and tactile groups follow from the spec).

@@ -1,26 +1,36 @@
 """``vt_gym/PickGrapeFromBunch-v0``: the paper's integrated pipeline (Sec. III-C, IV-B) as a Task with phases.
 
-One episode picks ``n_targets`` berries (default three), one subtask each, through four phases per berry:
+One episode picks ``n_targets`` berries (default three), one subtask each. Every move of the hand is an env step
+through the physics (frames, the episode's clock and time limit; the task replaces the policy's command,
+``info["action_overridden"]``) except the paper's own algorithm, which the policy runs in phase manipulate:
 
-1. **plan** (within one control step): choose the target: of the front-row berries still on the bunch, the one
-   nearest the gripper's side (smallest coordinate along the reference approach), ties broken by row order; park the
-   arm out of the camera's view, capture RGB-D with the scene camera (TinyRenderer), back-project to a world point
-   cloud, crop the region of interest around the target's segment (vt_gym.grasping.pipeline); sample antipodal grasps
-   within ``cone_half_angle_deg`` of the reference approach (the bunch's inward horizontal), rejecting any whose DIGIT
-   fingers would contain a point of a neighbour, a pedicel or the rachis; take the best scored grasp whose hand pose
-   the arm reaches within the Panda's joint limits (either of the two symmetric hand rotations) and put the hand
-   ``retreat_distance_m`` back along its approach (the transit between berries is not simulated: a teleport);
-2. **approach**: env steps like any other (physics, frames, the episode's clock and time limit) in which the task
-   replaces the policy's command by a straight-line move to the pre-grasp at ``approach_speed_m_s``, gripper open
-   (``info["action_overridden"]``);
-3. **manipulate**: the policy acts. The subtask starts here (``subtask_start`` event; ``info["motion_direction"]`` is
+1. **plan** (within one control step, the hand parked out of the camera's view): choose the target: of the front-row
+   berries still on the bunch, the one nearest the gripper's side (smallest coordinate along the reference
+   approach), ties broken by row order; capture RGB-D with the scene camera (TinyRenderer), back-project to a world
+   point cloud, crop the region of interest around the target's segment (vt_gym.grasping.pipeline); sample antipodal
+   grasps within ``cone_half_angle_deg`` of the reference approach (the bunch's inward horizontal), rejecting any
+   whose DIGIT fingers would contain a point of a neighbour, a pedicel or the rachis; take the best scored grasp whose
+   pre-grasp and retreat poses the arm reaches within the Panda's joint limits (either of the two symmetric hand
+   rotations; IK probes, the hand stays parked);
+2. **transit**: from the park pose down in front of the bunch (``transit_clearance_m`` beyond the retreat pose) and in
+   to the retreat pose ``retreat_distance_m`` back along the approach, at ``transit_speed_m_s``, the hand turning from
+   the park orientation to the grasp's on the way, gripper opening to the grasp's opening (vt_gym.environment.transit);
+3. **approach**: a straight line to the pre-grasp at ``approach_speed_m_s``;
+4. **manipulate**: the policy acts. The subtask starts here (``subtask_start`` event; ``info["motion_direction"]`` is
    the pull, horizontal away from the bunch): the paper's controller restarts on it and closes, detects touch and
-   slips, tightens and pulls until the pedicel lets go;
-4. **release**: once the target is detached and held ``success_distance_m`` away, the subtask succeeds, the berry goes
-   to the basket (removed from the scene) and the next berry's plan runs in the same step.
+   slips, tightens and pulls until the pedicel lets go. Once the target is detached and held ``success_distance_m``
+   away, the subtask succeeds (its duration is the manipulation algorithm's, as the paper's 112 s per berry);
+5. **carry**: the held berry to above the basket (``basket_distance_m`` in front of the bunch, ``basket_drop_m``
+   below it);
+6. **release**: the berry is taken out of the world as the gripper opens (its fall into the basket is not
+   simulated);
+7. **park**: back to the park pose, then the next berry's plan. After the last berry's release the episode succeeds.
 
-The episode succeeds when every subtask has; it ends early on damage of any berry (target or neighbour), a drop, an
-unstable simulation, or when no reachable collision-free grasp is left (``info["pipeline_failure"]``).
+Each subtask's record carries the time of its transit (park, plan, transit), approach and carry + release
+(``transit_s``, ``approach_s``, ``carry_release_s``), reported apart from the manipulation. The rachis, its lateral
+and the pedicels collide with the hand (vt_gym.sim.bunch). The episode ends early on damage of any berry (target or
+neighbour), a drop, an unstable simulation, a move the arm cannot make (``info["pipeline_failure"]`` names it), or
+when no reachable collision-free grasp is left.
 """
 
 from __future__ import annotations
@@ -32,6 +42,7 @@ import numpy as np
 
 from vt_gym.environment.grasp_events import SubtaskRecord
 from vt_gym.environment.task import Command, Task
+from vt_gym.environment.transit import Transit, Waypoint
 from vt_gym.grasping.camera import DepthCamera
 from vt_gym.grasping.pipeline import GraspPlan, hand_orientations, plan_grasp
 from vt_gym.grasping.sampler import AntipodalSphereSampler, GraspSampler
@@ -46,7 +57,10 @@ IK_TOLERANCE_RAD = math.radians(0.5)  # ... and the hand within 0.5 deg of its o
 ARRIVAL_TOLERANCE_M = 0.0005  # the approach ends when the hand is within 0.5 mm of the pre-grasp for 3 steps ...
 ARRIVAL_STEPS = 3
 MAX_ARRIVAL_STEPS = 120  # ... or after at most 2 s of waiting at 60 Hz
-PARK_POSITION_M = (-0.35, 0.0, 0.55)  # hand above the robot's base, out of the camera's view, while it captures
+PARK_POSITION_M = (-0.25, 0.0, 0.48)  # hand behind and above the bunch, out of the camera's view, in the workspace
+RELEASE_OPENING_M = 0.01  # the gripper opens this much to let the berry go (at its full speed: 0.2 s)
+BASKET_HALF_EXTENTS_M = (0.05, 0.05, 0.02)  # a 10 x 10 cm tray ...
+BASKET_BELOW_RELEASE_M = 0.05  # ... whose top lies 5 cm below the release point, clear of the fingers
 
 
 class PickFromBunchTask(Task):
@@ -56,7 +70,7 @@ class PickFromBunchTask(Task):
     bunch), ``pipeline_failure``, ``grasp`` (the chosen grasp of the current berry).
     """
 
-    phase_names = ("plan", "approach", "manipulate", "release")
+    phase_names = ("plan", "transit", "approach", "manipulate", "carry", "release", "park")
 
     def __init__(self, spec: TaskSpec, grasp_sampler: GraspSampler | None = None) -> None:
         if spec.kind != "pick_from_bunch" or spec.object_type != "grape_bunch":
@@ -84,31 +98,60 @@ class PickFromBunchTask(Task):
         self.plans = []
         self.pipeline_failure = ""
         self._next = 0  # the next subtask to start
+        self._transit: Transit | None = None
+        self._phase_steps = {"transit": 0, "approach": 0, "carry_release": 0}
+        self._basket_point_m = self._add_basket(scene)
+        scene.robot.reset(np.array(PARK_POSITION_M), scene.robot.width_target_m, orientation=DOWNWARD_ORIENTATION)
         self._plan_next(scene)
         scene.start_episode()
         return []
 
+    def _add_basket(self, scene: Scene) -> np.ndarray:
+        """The basket (a static tray) in front of the bunch; returns the release point above it."""
+        p, bunch = self.pipeline, self.bunch
+        point = bunch.position_m + bunch.front_direction * p.basket_distance_m - np.array([0.0, 0.0, p.basket_drop_m])
+        centre = point - np.array([0.0, 0.0, BASKET_BELOW_RELEASE_M + BASKET_HALF_EXTENTS_M[2]])
+        bunch.add_basket(centre, BASKET_HALF_EXTENTS_M)
+        return point
+
     def _plan_next(self, scene: Scene) -> None:
-        """Phase plan: the next berry's grasp, hand at its retreat pose; then the approach (or the end)."""
+        """Phase plan (the hand parked): the next berry's grasp; then the transit to its retreat pose (or the end)."""
         self.phase = "plan"
         bunch = self.bunch
         attached = bunch.attached_indices()
         if not attached:
             self.pipeline_failure = "no berry left on the bunch"
             return
-        reference = -bunch.front_direction
-        order = sorted(attached, key=lambda i: (float(bunch.berries[i].grasp_point() @ reference), i))
+        order = self._picking_order()
         for index in order:
             bunch.begin_target(index)
-            plan = self._plan(scene, index, reference)
+            plan = self._plan(scene, index, -bunch.front_direction)
             self.plans.append(plan)
             if plan.chosen is not None:
-                self.phase = "approach"
-                self._approach_steps, self._settled, self._approach_dist = 0, 0, math.inf
-                self._approach_limit = (int(math.ceil(self.pipeline.retreat_distance_m / self._approach_step_m()))
-                                        + MAX_ARRIVAL_STEPS)
+                self._start_transit(scene, plan)
                 return
         self.pipeline_failure = f"no reachable collision-free grasp on any of the berries {order}"
+
+    def _picking_order(self) -> list[int]:
+        """The berries still on the bunch, nearest the gripper's side first (ties: row order)."""
+        bunch = self.bunch
+        reference = -bunch.front_direction
+        return sorted(bunch.attached_indices(), key=lambda i: (float(bunch.berries[i].grasp_point() @ reference), i))
+
+    def _start_transit(self, scene: Scene, plan: GraspPlan) -> None:
+        grasp, robot = plan.chosen, scene.robot
+        assert grasp is not None and plan.orientation is not None
+        retreat = grasp.center_m - grasp.approach * self.pipeline.retreat_distance_m
+        in_front = retreat + self.bunch.front_direction * self.pipeline.transit_clearance_m
+        quat = tuple(float(v) for v in plan.orientation)
+        self._move("transit", scene, [Waypoint(in_front, quat), Waypoint(retreat, quat)])  # type: ignore[arg-type]
+        robot.width_target_m = float(grasp.opening_m)
+
+    def _move(self, phase: str, scene: Scene, waypoints: list[Waypoint]) -> None:
+        robot = scene.robot
+        self.phase = phase
+        self._transit = Transit(robot.ee_target_m, robot.orientation, waypoints,
+                                self.pipeline.transit_speed_m_s * self.control_dt, phase)
 
     def _camera(self, scene: Scene) -> DepthCamera:
         p, bunch = self.pipeline, self.bunch
@@ -123,21 +166,22 @@ class PickFromBunchTask(Task):
                                   fov_y_deg=p.camera_fov_deg, near_m=0.05, far_m=2.0)
 
     def _plan(self, scene: Scene, index: int, reference: np.ndarray) -> GraspPlan:
-        """Park the arm, capture, sample; choose the best grasp the arm reaches and put the hand at its retreat pose."""
+        """Capture and sample from the park pose; take the best grasp the arm reaches (IK probes), hand kept parked."""
         robot, bunch = scene.robot, self.bunch
-        robot.reset(np.array(PARK_POSITION_M), robot.width_target_m, orientation=DOWNWARD_ORIENTATION)
+        park, width = np.array(PARK_POSITION_M), robot.width_target_m
         plan = plan_grasp(self._camera(scene), bunch.berries[index].body_id, bunch.obstacle_body_ids(), reference,
                           self.sampler, self._rng, roi_radius_m=self.pipeline.roi_radius_m)
-        for grasp in plan.grasps:
-            for quat in hand_orientations(grasp):
-                retreat = grasp.center_m - grasp.approach * self.pipeline.retreat_distance_m
-                if self._reachable(scene, grasp.center_m, quat) and self._reachable(scene, retreat, quat):
-                    plan.chosen, plan.orientation = grasp, quat
-                    robot.reset(retreat, grasp.opening_m, orientation=quat)
-                    return plan
-            plan.rejected_unreachable += 1
-        robot.reset(np.array(PARK_POSITION_M), robot.width_target_m, orientation=DOWNWARD_ORIENTATION)
-        return plan
+        try:
+            for grasp in plan.grasps:
+                for quat in hand_orientations(grasp):
+                    retreat = grasp.center_m - grasp.approach * self.pipeline.retreat_distance_m
+                    if self._reachable(scene, grasp.center_m, quat) and self._reachable(scene, retreat, quat):
+                        plan.chosen, plan.orientation = grasp, quat
+                        return plan
+                plan.rejected_unreachable += 1
+            return plan
+        finally:  # the probes moved the arm: back where it waits, at rest (it was, parked)
+            robot.reset(park, width, orientation=DOWNWARD_ORIENTATION)
 
     @staticmethod
     def _reachable(scene: Scene, position: np.ndarray, quat: tuple[float, float, float, float]) -> bool:
@@ -153,39 +197,93 @@ class PickFromBunchTask(Task):
 
     # ------------------------------------------------------------------ stepping
     def command(self, scene: Scene, command: Command) -> tuple[Command, bool]:
-        """Phase approach: a straight line to the pre-grasp, gripper unchanged, whatever the policy commanded."""
+        """Every phase but manipulate replaces the policy's command: the transit's move, the approach's straight line
+        to the pre-grasp, the release's opening."""
+        robot = scene.robot
+        if self.phase in ("transit", "carry", "park") and self._transit is not None:
+            move, robot.orientation = self._transit.step(robot.ee_target_m)
+            return self._ee_command(move, 0.0), True
+        if self.phase == "release":
+            return (0.0, 0.0, 0.0, 1.0), True
         if self.phase != "approach":
             return command, False
         goal = self.plans[-1].chosen.center_m
-        delta = goal - scene.robot.ee_target_m
+        delta = goal - robot.ee_target_m
         dist = float(np.linalg.norm(delta))
         step_m = self._approach_step_m()
         move = delta / dist * min(dist, step_m) if dist > 1e-12 else np.zeros(3)
         self._approach_dist = dist
-        dx, dy, dz = (move / self.max_ee_step_m).tolist()
-        return (dx, dy, dz, 0.0), True
+        return self._ee_command(move, 0.0), True
+
+    def _ee_command(self, move_m: np.ndarray, dwidth: float) -> Command:
+        dx, dy, dz = (move_m / self.max_ee_step_m).tolist()
+        return (dx, dy, dz, dwidth)
 
     def _advance(self, scene: Scene, time_s: float, outcome: str, events: list[dict[str, Any]]) -> str:
-        """Approach -> manipulate once the hand has arrived; release and plan the next berry once one is picked."""
+        """The phase changes of this step (module docstring); returns why the episode ends ('' if it goes on)."""
         if outcome:
             return outcome
-        if self.phase == "approach":
+        robot = scene.robot
+        for name, phases in (("transit", ("park", "plan", "transit")), ("approach", ("approach",)),
+                             ("carry_release", ("carry", "release"))):
+            self._phase_steps[name] += self.phase in phases
+        if self.phase in ("transit", "carry", "park"):
+            transit = self._transit
+            assert transit is not None
+            if transit.done(robot.ee_position_m(), robot.ee_target_m):
+                self._transit = None
+                if self.phase == "transit":
+                    self.phase = "approach"
+                    self._approach_steps, self._settled, self._approach_dist = 0, 0, math.inf
+                    self._approach_limit = (int(math.ceil(self.pipeline.retreat_distance_m / self._approach_step_m()))
+                                            + MAX_ARRIVAL_STEPS)
+                elif self.phase == "carry":
+                    # Let go over the basket: the berry leaves the world as the fingers start to open (its fall into
+                    # the basket is not simulated; a detached berry out of the fingers would count as dropped).
+                    self.bunch.release_target()
+                    if self._next >= len(self.subtasks):  # the last berry is in the basket
+                        self._record_phase_time("carry_release", self.subtasks[-1])
+                        return "success"
+                    # The scene always has a target body: the next berry's (planned once the hand is parked).
+                    order = self._picking_order()
+                    if not order:
+                        self.pipeline_failure = "no berry left on the bunch"
+                        return "failed"
+                    self.bunch.begin_target(order[0])
+                    self.phase, self._release_steps = "release", 0
+                    self._release_width_m = robot.width_target_m
+                else:
+                    self._plan_next(scene)
+            elif transit.timed_out:
+                self.pipeline_failure = (f"the hand did not reach the end of its {transit.label} move in "
+                                         f"{transit.steps} steps (out of the arm's reach or blocked)")
+        elif self.phase == "approach":
             self._approach_steps += 1
-            arrived = np.linalg.norm(scene.robot.ee_position_m() - self.plans[-1].chosen.center_m)
+            arrived = np.linalg.norm(robot.ee_position_m() - self.plans[-1].chosen.center_m)
             if self._approach_dist < 1e-12 and arrived < ARRIVAL_TOLERANCE_M:
                 self._settled += 1
             if self._settled >= ARRIVAL_STEPS or self._approach_steps >= self._approach_limit:
                 self.phase = "manipulate"
                 events.append(self._start_subtask(scene, self._next, time_s))
+                self._record_phase_time("transit")
+                self._record_phase_time("approach")
                 self._next += 1
         elif self.phase == "manipulate" and self.bunch.target_carried():
             events.append(self._end_subtask("success", time_s))
-            if self._next >= len(self.subtasks):
-                return "success"
-            self.phase = "release"
-            self.bunch.release_target()
-            self._plan_next(scene)
+            self._move("carry", scene, [Waypoint(self._basket_point_m, tuple(robot.orientation))])  # type: ignore[arg-type]
+        elif self.phase == "release":
+            self._release_steps += 1
+            if robot.width_target_m >= self._release_width_m + RELEASE_OPENING_M:
+                self._record_phase_time("carry_release", self.subtasks[self._next - 1])
+                self._move("park", scene, [Waypoint(np.array(PARK_POSITION_M), DOWNWARD_ORIENTATION)])
         return "failed" if self.pipeline_failure else ""
+
+    def _record_phase_time(self, name: str, record: SubtaskRecord | None = None) -> None:
+        """Put the simulated time spent in a group of phases into the subtask's record (and start it again)."""
+        target = record if record is not None else self.current
+        assert target is not None
+        target.extra[f"{name}_s"] = self._phase_steps[name] * self.control_dt
+        self._phase_steps[name] = 0
 
     def _subtask_extras(self) -> dict[str, Any]:
         """What the bunch measured of the berry and the grasp that was used."""

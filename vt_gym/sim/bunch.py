@@ -3,9 +3,10 @@
 Layout (bunch frame: ``f`` = ``front_direction``, the horizontal unit vector from the bunch towards the approaching
 gripper; ``u`` = z x f, along the row; z up):
 
-* the rachis: a vertical main axis rising from ``position_m`` and a horizontal lateral along ``u`` through it
-  (static, collision-free marker bodies, as the branch of the single-grape tasks: the camera sees them, nothing
-  collides with them);
+* the rachis: a vertical main axis rising from ``position_m`` and a horizontal lateral along ``u`` through it, and
+  each berry's pedicel: static cylinders that the camera sees and the hand collides with (the berries do not: a
+  pedicel starts inside its berry's mesh, and the stem spring is the berry's attachment). A picked berry's pedicel
+  stays on the bunch;
 * a front row of ``n_front`` berries hanging from the lateral on horizontal pedicels pointing back at it (-f), side by
   side along ``u``, each touching its neighbours within the soft contact margin. These are real NeoHookean FEM soft
   bodies (``BunchBerry``, a ``SoftFruit``): the targets are taken from them and every one of them is the touching
@@ -204,15 +205,17 @@ class GrapeBunch:
 
     # ------------------------------------------------------------------------------------------------- spawn
     def spawn(self, client: BulletClient, rng: np.random.Generator) -> None:
-        """Build the rachis markers, the soft front row and the rigid back row in a deformable world."""
+        """Build the rachis, the soft front row on collidable pedicels and the rigid back row in a deformable world."""
         self._client = client
         self._target, self._removed = None, set()
         self.slots = self.layout(rng)
         self.berries, self.back_ids, self.marker_ids = [], [], []
+        self.basket_id = -1
         for slot in self.slots:
             if slot.soft:
                 berry = self._make_berry(slot)
                 berry.spawn(client, rng)
+                berry.pedicel_id = self._collidable_pedicel(client, berry, slot)
                 self.berries.append(berry)
             else:
                 r = float(min(slot.semi_axes_m))
@@ -221,23 +224,56 @@ class GrapeBunch:
                 self.back_ids.append(client.createMultiBody(0.0, col, vis, basePosition=slot.centre_m.tolist()))
                 stem = slot.centre_m + slot.stem_direction * (r + slot.pedicel_length_m / 2.0)
                 self._marker(client, stem, slot.stem_direction, self.pedicel_radius_m, slot.pedicel_length_m,
-                             (0.45, 0.6, 0.25, 1.0))
+                             (0.45, 0.6, 0.25, 1.0), collide=True)
         row = [s.centre_m @ self.row_direction for s in self.slots]
         lateral_len = float(max(row) - min(row)) + 4.0 * self.berry_radius_m
         centre = self.position_m + self.row_direction * float((max(row) + min(row)) / 2.0 - self.position_m
                                                               @ self.row_direction)
-        self._marker(client, centre, self.row_direction, self.lateral_radius_m, lateral_len, (0.4, 0.3, 0.2, 1.0))
+        self._marker(client, centre, self.row_direction, self.lateral_radius_m, lateral_len, (0.4, 0.3, 0.2, 1.0),
+                     collide=True)
         top = self.position_m + np.array([0.0, 0.0, self.rachis_length_m / 2.0])
         self._marker(client, top, np.array([0.0, 0.0, 1.0]), self.rachis_radius_m, self.rachis_length_m,
-                     (0.4, 0.3, 0.2, 1.0))
+                     (0.4, 0.3, 0.2, 1.0), collide=True)
+        for body in (*self.marker_ids, *(b.pedicel_id for b in self.berries)):
+            self._collide_with_robot_only(client, body)
         self.begin_target(0)
 
     def _marker(self, client: BulletClient, centre: np.ndarray, axis: np.ndarray, radius: float, length: float,
-                rgba: tuple[float, ...]) -> None:
+                rgba: tuple[float, ...], collide: bool = False) -> int:
         vis = client.createVisualShape(pybullet.GEOM_CYLINDER, radius=radius, length=length, rgbaColor=list(rgba))
-        self.marker_ids.append(client.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1,
-                                                      baseVisualShapeIndex=vis, basePosition=centre.tolist(),
-                                                      baseOrientation=_quat_z_to(axis)))
+        col = client.createCollisionShape(pybullet.GEOM_CYLINDER, radius=radius, height=length) if collide else -1
+        body = client.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
+                                      basePosition=centre.tolist(), baseOrientation=_quat_z_to(axis))
+        self.marker_ids.append(body)
+        return body
+
+    def _collidable_pedicel(self, client: BulletClient, berry: BunchBerry, slot: BerrySlot) -> int:
+        """The berry's visual pedicel replaced by a collidable one of the same place and size."""
+        position, orientation = client.getBasePositionAndOrientation(berry.pedicel_id)
+        client.removeBody(berry.pedicel_id)
+        vis = client.createVisualShape(pybullet.GEOM_CYLINDER, radius=self.pedicel_radius_m,
+                                       length=slot.pedicel_length_m, rgbaColor=[0.45, 0.6, 0.25, 1.0])
+        col = client.createCollisionShape(pybullet.GEOM_CYLINDER, radius=self.pedicel_radius_m,
+                                          height=slot.pedicel_length_m)
+        return client.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
+                                      basePosition=position, baseOrientation=orientation)
+
+    def _collide_with_robot_only(self, client: BulletClient, body: int) -> None:
+        """No contact between ``body`` and any berry (a pedicel starts inside its berry; the FEM berries' contact with
+        static cylinders next to them would only add solver work): what it can touch is the hand."""
+        for berry in self.berries:
+            client.setCollisionFilterPair(body, berry.body_id, -1, -1, 0)
+
+    def add_basket(self, centre_m: np.ndarray, half_extents_m: tuple[float, float, float]) -> int:
+        """A static tray (the task's basket, where picked berries are released); removed with the bunch."""
+        client = self._client
+        assert client is not None
+        col = client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=list(half_extents_m))
+        vis = client.createVisualShape(pybullet.GEOM_BOX, halfExtents=list(half_extents_m),
+                                       rgbaColor=[0.6, 0.45, 0.25, 1.0])
+        self.basket_id = client.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
+                                                basePosition=np.asarray(centre_m, dtype=float).tolist())
+        return self.basket_id
 
     def mark_rest(self) -> None:
         for berry in self.berries:
@@ -248,10 +284,13 @@ class GrapeBunch:
         if self._client is None:
             return
         for i, berry in enumerate(self.berries):
-            if i not in self._removed:  # a released berry left the world already
+            if i not in self._removed:  # a released berry left the world already ...
                 berry.despawn()
-        for body in (*self.back_ids, *self.marker_ids):
+            else:  # ... its pedicel stayed on the bunch
+                self._client.removeBody(berry.pedicel_id)
+        for body in (*self.back_ids, *self.marker_ids, *([self.basket_id] if self.basket_id >= 0 else [])):
             self._client.removeBody(body)
+        self.basket_id = -1
         self.berries, self.back_ids, self.marker_ids = [], [], []
         self._client, self._target = None, None
 
@@ -285,11 +324,11 @@ class GrapeBunch:
         return self._target is not None and self.target.carried and not self.target.unstable
 
     def release_target(self) -> None:
-        """Take the picked berry out of the world (dropped into the basket); a new target must be begun next."""
+        """Take the picked berry out of the world (dropped into the basket; its pedicel stays on the bunch); a new
+        target must be begun next."""
         assert self._client is not None and self._target is not None
         berry = self.target
         self._client.removeBody(berry.body_id)
-        self._client.removeBody(berry.pedicel_id)
         self._removed.add(self._target)
         self._target = None
 
@@ -300,7 +339,7 @@ class GrapeBunch:
         """Everything of the bunch a finger must keep clear of, except the target berry itself."""
         ids = [self.berries[i].body_id for i in range(len(self.berries))
                if i not in self._removed and i != self._target]
-        pedicels = [b.pedicel_id for i, b in enumerate(self.berries) if i not in self._removed]
+        pedicels = [b.pedicel_id for b in self.berries]  # a picked berry's pedicel stays on the bunch
         return ids + self.back_ids + pedicels + self.marker_ids
 
     def pull_direction(self) -> np.ndarray:
