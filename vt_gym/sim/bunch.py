@@ -265,13 +265,14 @@ class GrapeBunch:
             client.setCollisionFilterPair(body, berry.body_id, -1, -1, 0)
 
     def add_basket(self, centre_m: np.ndarray, half_extents_m: tuple[float, float, float]) -> int:
-        """A static tray (the task's basket, where picked berries are released); removed with the bunch."""
+        """The task's basket, where picked berries are released (removed with the bunch). Visual only: a released
+        berry leaves the world (its fall is not simulated), and a tray with a collider under the bunch was touched by
+        the hand's body on a low approach (seed 1's first berry, which that contact pushed into its neighbour)."""
         client = self._client
         assert client is not None
-        col = client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=list(half_extents_m))
         vis = client.createVisualShape(pybullet.GEOM_BOX, halfExtents=list(half_extents_m),
                                        rgbaColor=[0.6, 0.45, 0.25, 1.0])
-        self.basket_id = client.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
+        self.basket_id = client.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=vis,
                                                 basePosition=np.asarray(centre_m, dtype=float).tolist())
         return self.basket_id
 
