@@ -189,7 +189,7 @@ def test_seeded_episode_picks_three_berries_without_damage():
         # the moves between berries run through the physics, timed apart from the manipulation (issue #15 item 9)
         assert t["transit_s"] > 1.0 and t["approach_s"] > 0.5 and t["carry_release_s"] > 0.5, t
     moving = sum(t["transit_s"] + t["approach_s"] + t["carry_release_s"] for t in targets)
-    assert r["duration_s"] == pytest.approx(sum(t["duration_s"] for t in targets) + moving, abs=0.1)
+    assert r["simulated_s"] == pytest.approx(sum(t["duration_s"] for t in targets) + moving, abs=0.1)
     assert len(result.grasp_plans) == 3 and all(p["chosen"] is not None for p in result.grasp_plans)
 
 

@@ -356,7 +356,7 @@ def test_the_bunch_reports_the_contact_truth_of_its_target():
 def _explore_steps(env_id: str) -> int:
     task = load_task(gym.spec(env_id).kwargs["task"])
     if task.kind == "pick_from_bunch":
-        return 150  # the approach (74 steps), then the first berry squeezed until it bursts
+        return 500  # the transit from the park pose (~290 steps) and the approach (~83), then the first berry squeezed
     return 120 if task.physics.deformable else 400
 
 

@@ -513,3 +513,32 @@ def test_holding_reference_waits_for_the_fingers_to_settle() -> None:
     # The reference frames were taken once the width had stopped changing.
     widths = [float(o["gripper_width"][0]) for s, o, _ in rec.trace if s is S.REFERENCE_HOLD][-N:]
     assert max(widths) - min(widths) < 1e-6
+
+
+def test_a_task_specs_controller_table_is_validated_and_applied(tmp_path) -> None:
+    """A spec's [controller] exceptions sit between the TOML defaults and explicit overrides; unknown names refused."""
+    from pathlib import Path
+
+    import gymnasium as gym
+
+    from vt_gym.environment.env import TactileManipulationEnv
+    from vt_gym.tasks import load_task
+
+    base = Path(load_task("lift_glass").source).read_text()
+    spec_file = tmp_path / "lift_glass_controller.toml"
+    spec_file.write_text(base + "\n[controller]\ntau_d_ini = 0.02\n")
+    env = TactileManipulationEnv(load_task(spec_file), tactile_enabled=False)
+    try:
+        assert PaperController.from_env(env).tau_d_ini == 0.02
+        assert PaperController.from_env(env, tau_d_ini=0.03).tau_d_ini == 0.03  # explicit overrides win
+    finally:
+        env.close()
+    spec_file.write_text(base + "\n[controller]\ntau_dd = 0.02\n")
+    with pytest.raises(ValueError, match=r"unknown PaperController parameter\(s\) \['tau_dd'\]; allowed: .*tau_d_ini"):
+        load_task(spec_file)
+    bunch = gym.make("vt_gym/PickGrapeFromBunch-v0", tactile_enabled=False)
+    try:  # the shipped exception: the bunch keeps the instant tightening (envs/pick_grape_from_bunch.toml says why)
+        controller = PaperController.from_env(bunch)
+        assert controller.gripper_command_latency_s == 0.0 and controller.tighten_speed_m_s == 0.05
+    finally:
+        bunch.close()

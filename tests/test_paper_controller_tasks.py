@@ -50,6 +50,8 @@ def test_baseline_succeeds_without_damage(env_id):
     # The controller reads the width from the float32 observation, the task from the scene: equal in float32.
     assert np.float32(subtask["grip_width_m"]) == np.float32(policy.touch_width_m)
     assert subtask["tightenings"] == policy.slip_count
+    if "Unplug" in env_id:  # out of its 10 mm socket and carried 3 cm beyond (the paper's Fig. 4: it pulled on)
+        assert info["object"]["unplugged_m"] >= 0.01 + 0.03 - 1e-3, info["object"]
 
 
 @pytest.fixture(scope="module")
