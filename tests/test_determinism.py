@@ -31,7 +31,7 @@ SMALL_TACTILE = {"tactile_width": 64, "tactile_height": 48}
 FULL_SIZE_ID = "vt_gym/UnplugRoughConnector-v0"  # one id at the default 320x240: the ridged imprint, the costliest
 RIGID_STEPS = 60  # 1 s of control: close, touch, squeeze, start to pull
 FEM_STEPS = 25  # a FEM step costs ~5x a rigid one; both fingers touch after 11-13 steps at this closing speed
-BUNCH_STEPS = 3  # its reset already runs camera, grasp sampler and approach through physics (~1 s)
+BUNCH_STEPS = 3  # its reset runs the camera and the grasp sampler; these are the first steps of the transit
 CLOSING_SPEED_M_S = 0.04  # ScriptedGrasp's default 0.01 would not reach the object within FEM_STEPS
 
 
@@ -131,7 +131,7 @@ def _assert_same_episode(a: list[Step], b: list[Step], what: str) -> None:
 def _assert_touched(steps: list[Step], env_id: str) -> None:
     """The comparison is only worth something if the fingers reached the object."""
     if _spec(env_id).kind == "pick_from_bunch":
-        return  # a few steps after its approach: what differed there was the reset (pipeline, approach)
+        return  # a few steps into its transit: what differed there was the reset (pipeline, park pose)
     assert steps[-1].info["contact_time_s"] is not None, f"{env_id}: no contact within {len(steps) - 1} steps"
 
 

@@ -48,7 +48,7 @@ from vt_gym.grasping.pipeline import GraspPlan, hand_orientations, plan_grasp
 from vt_gym.grasping.sampler import AntipodalSphereSampler, GraspSampler
 from vt_gym.sim.bunch import GrapeBunch
 from vt_gym.sim.objects_base import ObjectStatus
-from vt_gym.sim.robot import DOWNWARD_ORIENTATION
+from vt_gym.sim.robot import DOWNWARD_ORIENTATION, MAX_WIDTH_M
 from vt_gym.sim.scene import Scene
 from vt_gym.tasks import PipelineSpec, TaskSpec
 
@@ -101,7 +101,8 @@ class PickFromBunchTask(Task):
         self._transit: Transit | None = None
         self._phase_steps = {"transit": 0, "approach": 0, "carry_release": 0}
         self._basket_point_m = self._add_basket(scene)
-        scene.robot.reset(np.array(PARK_POSITION_M), scene.robot.width_target_m, orientation=DOWNWARD_ORIENTATION)
+        # Open, whatever the last episode left (an episode depends on its seed alone)
+        scene.robot.reset(np.array(PARK_POSITION_M), MAX_WIDTH_M, orientation=DOWNWARD_ORIENTATION)
         self._plan_next(scene)
         scene.start_episode()
         return []
