@@ -105,3 +105,19 @@ def test_evaluate_records_the_drawn_values_per_episode(tmp_path: Path):
     (record,) = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
     drawn = record["parameters"]["randomized"]
     assert set(drawn) == {"mass_kg"} and 0.006 <= drawn["mass_kg"] <= 0.018
+
+
+def test_the_shipped_trial_variation_and_a_value_set_by_name():
+    """Issue #15 item 3: the egg's spec varies its mass per seed; a mass set by name at gym.make is that mass."""
+    egg = "vt_gym/LiftEgg-v0"
+    varied = gym.make(egg, **SMALL)
+    masses = {round(varied.reset(seed=s)[1]["randomized"]["mass_kg"], 9) for s in range(4)}
+    varied.close()
+    assert len(masses) == 4 and all(0.057 <= m <= 0.063 for m in masses), masses  # 60 g +- 5 %
+    fixed = gym.make(egg, mass_kg=0.07, **SMALL)
+    try:
+        _, info = fixed.reset(seed=0)
+        assert info["randomized"] == {}
+        assert fixed.unwrapped.scene.object.params.mass_kg == 0.07
+    finally:
+        fixed.close()

@@ -7,6 +7,7 @@ control step (one tactile frame). All randomness, the DIGIT noise included, come
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -60,6 +61,8 @@ class TactileManipulationEnv(gym.Env):
         spec = task if isinstance(task, TaskSpec) else load_task(task)
         randomize = overrides.pop("randomize", None)
         spec = spec.with_overrides(**overrides)
+        # A value set by name is the value: the spec's own [randomize] no longer draws it (randomize= still can).
+        spec = dataclasses.replace(spec, randomize={k: v for k, v in spec.randomize.items() if k not in overrides})
         self.randomization = Randomization.create(spec, randomize)
         self.task = make_task(spec, **({} if grasp_sampler is None else {"grasp_sampler": grasp_sampler}))
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
