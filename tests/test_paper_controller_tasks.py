@@ -92,10 +92,12 @@ def test_the_egg_slips_at_least_as_often_as_the_glass_as_in_table_1(rigid_slip_m
 
 
 def test_without_threshold_doubling_slips_never_end():
-    """Paper Discussion: without raising tau_d the tighter grasp keeps 'slipping' on minor image changes."""
-    info, policy = run_baseline("vt_gym/UnplugRoughConnector-v0", seed=0, threshold_gain=1.0, max_episode_steps=1800)
+    """Paper Discussion: without raising tau_d the tighter grasp keeps 'slipping' on minor image changes: in the time
+    the doubling needs to unplug the plug, the constant threshold detects more than twice as many slips and does not."""
     doubled, doubled_policy = run_baseline("vt_gym/UnplugRoughConnector-v0", seed=0)
     assert doubled["success"]
+    info, policy = run_baseline("vt_gym/UnplugRoughConnector-v0", seed=0, threshold_gain=1.0,
+                                max_episode_steps=doubled_policy.step_index)
     assert not info["success"]
     assert policy.slip_count > 2 * doubled_policy.slip_count
 

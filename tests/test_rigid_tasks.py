@@ -8,7 +8,9 @@ import pytest
 import vt_gym  # noqa: F401
 from vt_gym.policies import ScriptedGrasp
 
-FAST = {"tactile_width": 32, "tactile_height": 24}
+# Small images, and the pull at 5 mm/s as before issue #15 (the tasks' 1 mm/s would need 40-50 s per episode here):
+# these tests are about the grip, which holds or slips whatever the pace.
+FAST = {"tactile_width": 32, "tactile_height": 24, "motion_speed_m_s": 0.005}
 # (env id, squeeze beyond first contact that holds firmly, squeeze that is too loose, overrides for the loose run)
 CASES = [
     ("vt_gym/UnplugRoughConnector-v0", 0.0072, 0.0005, {}),
