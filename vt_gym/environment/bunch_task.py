@@ -203,7 +203,7 @@ class PickFromBunchTask(Task):
         robot = scene.robot
         if self.phase in ("transit", "carry", "park") and self._transit is not None:
             move, robot.orientation = self._transit.step(robot.ee_target_m)
-            return self._ee_command(move, 0.0), True
+            return self._ee_command(move), True
         if self.phase == "release":
             return (0.0, 0.0, 0.0, 1.0), True
         if self.phase != "approach":
@@ -214,11 +214,12 @@ class PickFromBunchTask(Task):
         step_m = self._approach_step_m()
         move = delta / dist * min(dist, step_m) if dist > 1e-12 else np.zeros(3)
         self._approach_dist = dist
-        return self._ee_command(move, 0.0), True
+        return self._ee_command(move), True
 
-    def _ee_command(self, move_m: np.ndarray, dwidth: float) -> Command:
+    def _ee_command(self, move_m: np.ndarray) -> Command:
+        """A move of the end-effector target (m) as an action, gripper target unchanged."""
         dx, dy, dz = (move_m / self.max_ee_step_m).tolist()
-        return (dx, dy, dz, dwidth)
+        return (dx, dy, dz, 0.0)
 
     def _advance(self, scene: Scene, time_s: float, outcome: str, events: list[dict[str, Any]]) -> str:
         """The phase changes of this step (module docstring); returns why the episode ends ('' if it goes on)."""
@@ -251,8 +252,7 @@ class PickFromBunchTask(Task):
                         self.pipeline_failure = "no berry left on the bunch"
                         return "failed"
                     self.bunch.begin_target(order[0])
-                    self.phase, self._release_steps = "release", 0
-                    self._release_width_m = robot.width_target_m
+                    self.phase, self._release_width_m = "release", robot.width_target_m
                 else:
                     self._plan_next(scene)
             elif transit.timed_out:
@@ -273,7 +273,6 @@ class PickFromBunchTask(Task):
             events.append(self._end_subtask("success", time_s))
             self._move("carry", scene, [Waypoint(self._basket_point_m, tuple(robot.orientation))])  # type: ignore[arg-type]
         elif self.phase == "release":
-            self._release_steps += 1
             if robot.width_target_m >= self._release_width_m + RELEASE_OPENING_M:
                 self._record_phase_time("carry_release", self.subtasks[self._next - 1])
                 self._move("park", scene, [Waypoint(np.array(PARK_POSITION_M), DOWNWARD_ORIENTATION)])
