@@ -310,7 +310,7 @@ def load_task(name_or_path: str | Path) -> TaskSpec:
             source=str(path),
             pipeline=build_dataclass(PipelineSpec, raw["pipeline"], "pipeline") if "pipeline" in raw else None,
             randomize=dict(raw.get("randomize", {})),
-            controller=_controller_table(raw.get("controller", {}), path),
+            controller=_controller_table(raw.get("controller", {})),
         )
     except KeyError as missing:
         raise ValueError(f"task spec {path} lacks the required key {missing}") from None
@@ -318,7 +318,7 @@ def load_task(name_or_path: str | Path) -> TaskSpec:
         raise ValueError(f"task spec {path}: {error}") from None
 
 
-def _controller_table(table: Any, path: Path) -> dict[str, Any]:
+def _controller_table(table: Any) -> dict[str, Any]:
     """A spec's [controller] table: names of PaperController parameters (values are checked where it is built)."""
     from vt_gym.policies.paper_controller import PaperController  # the controller only where a spec names one
 

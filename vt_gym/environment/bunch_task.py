@@ -108,7 +108,7 @@ class PickFromBunchTask(Task):
         return []
 
     def _add_basket(self, scene: Scene) -> np.ndarray:
-        """The basket (a static tray) in front of the bunch; returns the release point above it."""
+        """The basket (drawn only, vt_gym.sim.bunch) in front of the bunch; returns the release point above it."""
         p, bunch = self.pipeline, self.bunch
         point = bunch.position_m + bunch.front_direction * p.basket_distance_m - np.array([0.0, 0.0, p.basket_drop_m])
         centre = point - np.array([0.0, 0.0, BASKET_BELOW_RELEASE_M + BASKET_HALF_EXTENTS_M[2]])
@@ -119,11 +119,10 @@ class PickFromBunchTask(Task):
         """Phase plan (the hand parked): the next berry's grasp; then the transit to its retreat pose (or the end)."""
         self.phase = "plan"
         bunch = self.bunch
-        attached = bunch.attached_indices()
-        if not attached:
+        order = self._picking_order()
+        if not order:
             self.pipeline_failure = "no berry left on the bunch"
             return
-        order = self._picking_order()
         for index in order:
             bunch.begin_target(index)
             plan = self._plan(scene, index, -bunch.front_direction)

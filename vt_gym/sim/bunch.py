@@ -101,7 +101,10 @@ class GrapeBunchParams(Params):
 
 
 class BunchBerry(SoftFruit):
-    """A SoftFruit whose pedicel runs to the bunch's lateral; the bunch draws the rachis, so no branch of its own."""
+    """A SoftFruit whose pedicel runs to the bunch's lateral; the bunch draws the rachis, so no branch of its own.
+    Its pedicel collides with the hand (the bunch keeps it clear of the berries)."""
+
+    pedicel_collides = True
 
     def _add_branch(self, client: BulletClient, stem_point_m: np.ndarray) -> None:
         self.branch_id = -1  # the bunch's rachis is drawn once for all berries
@@ -215,7 +218,6 @@ class GrapeBunch:
             if slot.soft:
                 berry = self._make_berry(slot)
                 berry.spawn(client, rng)
-                berry.pedicel_id = self._collidable_pedicel(client, berry, slot)
                 self.berries.append(berry)
             else:
                 r = float(min(slot.semi_axes_m))
@@ -246,17 +248,6 @@ class GrapeBunch:
                                       basePosition=centre.tolist(), baseOrientation=_quat_z_to(axis))
         self.marker_ids.append(body)
         return body
-
-    def _collidable_pedicel(self, client: BulletClient, berry: BunchBerry, slot: BerrySlot) -> int:
-        """The berry's visual pedicel replaced by a collidable one of the same place and size."""
-        position, orientation = client.getBasePositionAndOrientation(berry.pedicel_id)
-        client.removeBody(berry.pedicel_id)
-        vis = client.createVisualShape(pybullet.GEOM_CYLINDER, radius=self.pedicel_radius_m,
-                                       length=slot.pedicel_length_m, rgbaColor=[0.45, 0.6, 0.25, 1.0])
-        col = client.createCollisionShape(pybullet.GEOM_CYLINDER, radius=self.pedicel_radius_m,
-                                          height=slot.pedicel_length_m)
-        return client.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
-                                      basePosition=position, baseOrientation=orientation)
 
     def _collide_with_robot_only(self, client: BulletClient, body: int) -> None:
         """No contact between ``body`` and any berry (a pedicel starts inside its berry; the FEM berries' contact with

@@ -446,6 +446,8 @@ class SoftFruit:
     position_noise_m: uniform noise on the spawn position per axis, drawn from the env's rng (0: deterministic).
     """
 
+    pedicel_collides = False  # the single fruits' pedicels are visual only (nothing reaches them)
+
     # The keyword parameters (the env offers them as gym.make overrides; vt_gym.tasks reads this).
     PARAMETER_NAMES: tuple[str, ...] = tuple(f.name for f in fields(SoftFruitParams))
     # restoreState does not restore soft bodies: every episode despawns the last fruit and spawns a new one.
@@ -581,12 +583,15 @@ class SoftFruit:
         self._vertex_rows = _vertex_rows(len(nodes))
 
     def _add_markers(self, client: BulletClient, stem_point_m: np.ndarray) -> None:
-        """Static, collision-free pedicel and branch bodies: the scene a camera (or a person) sees."""
+        """Static pedicel and branch bodies: the scene a camera (or a person) sees. Collision-free unless the class
+        says ``pedicel_collides`` (a bunch's berry: its pedicel is an obstacle for the hand)."""
         quat = _quat_z_to(self.stem_direction)
         pedicel_centre = stem_point_m + self.stem_direction * (self.pedicel_length_m / 2.0)
         vis = client.createVisualShape(pybullet.GEOM_CYLINDER, radius=self.pedicel_radius_m,
                                        length=self.pedicel_length_m, rgbaColor=[0.45, 0.6, 0.25, 1.0])
-        self.pedicel_id = client.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=vis,
+        col = (client.createCollisionShape(pybullet.GEOM_CYLINDER, radius=self.pedicel_radius_m,
+                                           height=self.pedicel_length_m) if self.pedicel_collides else -1)
+        self.pedicel_id = client.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
                                                  basePosition=pedicel_centre.tolist(), baseOrientation=quat)
         self._add_branch(client, stem_point_m)
 
