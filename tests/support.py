@@ -5,11 +5,14 @@ A test module imports from here, never from another test module.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 
 import vt_gym  # noqa: F401 - registers the env ids
+from vt_gym.evaluation.metrics import episode_metrics
+from vt_gym.evaluation.report import EPISODE_FIELDS, read_episodes_csv
 from vt_gym.policies import PaperController
 
 # Small DIGIT images for the tests that are about something else than the image: a 64x48 render costs a small
@@ -49,3 +52,30 @@ def run_baseline_request(request: tuple[str, int, dict[str, Any]]) -> tuple[dict
     """``run_baseline(env_id, seed, **options)`` from one picklable tuple: what a worker process is sent."""
     env_id, seed, options = request
     return run_baseline(env_id, seed, **options)
+
+
+# The committed Table I evaluation (`vt-gym evaluate`, the files of baselines/results/): the calibration tests read
+# its three seeds per task, and the tests below each seed-0 episode require that the code still gives its row.
+COMMITTED_EPISODES = Path(__file__).resolve().parents[1] / "baselines" / "results" / "episodes.csv"
+# The outcomes compared (episode_return is left out: the test episodes do not sum the rewards).
+REPRODUCED_FIELDS = tuple(f for f in EPISODE_FIELDS if f not in ("policy", "episode_return"))
+
+
+def committed_episodes(env_id: str) -> list[dict[str, Any]]:
+    """The committed evaluation's episodes of ``env_id``, by seed."""
+    rows = [r for r in read_episodes_csv(COMMITTED_EPISODES) if r["env_id"] == env_id]
+    return sorted(rows, key=lambda r: r["seed"])
+
+
+def assert_reproduces_committed(env_id: str, seed: int, info: dict, policy: Any) -> None:
+    """The episode (its last info and the controller) has the committed row's outcomes, exactly.
+
+    When this fails the code's behaviour changed: re-run the evaluation (`make run`), explain what moved, and commit
+    its episodes.csv and summary.csv as baselines/results/episodes.csv and table1_sim.csv (docs: evaluation).
+    """
+    (row,) = [r for r in committed_episodes(env_id) if r["seed"] == seed]
+    # episode_metrics counts the infos it is given; given the last one only, the step count is the controller's
+    record = episode_metrics([info], policy, env_id=env_id, seed=seed).as_dict() | {"steps": policy.step_index}
+    got = {k: record[k] for k in REPRODUCED_FIELDS}
+    want = {k: row[k] for k in REPRODUCED_FIELDS}
+    assert got == want, {k: (got[k], want[k]) for k in REPRODUCED_FIELDS if got[k] != want[k]}

@@ -13,6 +13,7 @@ import gymnasium as gym
 import numpy as np
 import pybullet
 import pytest
+from support import REPRODUCED_FIELDS, committed_episodes
 
 import vt_gym
 from vt_gym.environment.bunch_task import PickFromBunchTask
@@ -198,6 +199,9 @@ def test_seeded_episode_picks_three_berries_without_damage():
     moving = sum(t["transit_s"] + t["approach_s"] + t["carry_release_s"] for t in targets)
     assert r["simulated_s"] == pytest.approx(sum(t["duration_s"] for t in targets) + moving, abs=0.1)
     assert len(result.grasp_plans) == 3 and all(p["chosen"] is not None for p in result.grasp_plans)
+    # and it is the committed evaluation's episode (baselines/results/episodes.csv), exactly
+    (row,) = [c for c in committed_episodes(ENV_ID) if c["seed"] == 0]
+    assert {k: r[k] for k in REPRODUCED_FIELDS} == {k: row[k] for k in REPRODUCED_FIELDS}
 
 
 @pytest.mark.episode

@@ -4,32 +4,39 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from support import assert_reproduces_committed, committed_episodes
 
 GRAPES = ["vt_gym/DetachWhiteGrape-v0", "vt_gym/DetachBlackGrape-v0"]
-# The grapes' seed-0 episodes serve both the per-grape checks and the ranking over seeds 0-2: one worker runs all six.
+# The grapes' seed-0 episodes serve the per-grape checks and the check that the committed evaluation is current.
 GRAPE_BASELINE = pytest.mark.xdist_group("grape-baseline")
 
 
-@pytest.mark.slow
-@GRAPE_BASELINE
-def test_black_grape_needs_more_tightening_than_white_as_fitted(baseline_episode):
+def test_black_grape_needs_more_tightening_than_white_as_fitted():
     """Paper Table I: black grape 2.67 slips, 18.5 % compression; white 1.33 slips, 13.8 %.
 
     Fitted to Table I, not a prediction: the black grape's softer flesh and stronger pedicel were chosen to give this
-    ordering (envs/detach_black_grape.toml); the test guards that calibration."""
+    ordering (envs/detach_black_grape.toml); the test guards that calibration on the committed evaluation's seeds
+    0-2 (baselines/results/episodes.csv), whose seed 0 the tests below re-run."""
     slips, compression = {}, {}
-    episodes = baseline_episode.many([(env_id, seed, {}) for env_id in GRAPES for seed in range(3)])
-    for i, env_id in enumerate(GRAPES):
-        runs = episodes[3 * i:3 * i + 3]
-        assert all(info["success"] and not info["damaged"] for info, _ in runs), env_id
-        slips[env_id] = np.mean([policy.slip_count for _, policy in runs])
-        compression[env_id] = np.mean([info["compression_pct"] for info, _ in runs])
+    for env_id in GRAPES:
+        runs = committed_episodes(env_id)
+        assert [r["seed"] for r in runs] == [0, 1, 2], env_id
+        assert all(r["success"] and not r["damaged"] for r in runs), env_id
+        slips[env_id] = np.mean([r["slips"] for r in runs])
+        compression[env_id] = np.mean([r["compression_pct"] for r in runs])
     white, black = GRAPES
     assert slips[black] > slips[white], slips
     assert compression[black] > compression[white], compression
 
 
-@pytest.mark.slow  # a minute alone; shared with the ranking above in a full run
+@pytest.mark.episode
+@GRAPE_BASELINE
+@pytest.mark.parametrize("env_id", GRAPES)
+def test_the_committed_grape_evaluation_is_what_the_code_gives_now(env_id, baseline_episode):
+    assert_reproduces_committed(env_id, 0, *baseline_episode(env_id, seed=0))
+
+
+@pytest.mark.slow  # a minute alone; shared with the check above in a full run
 @GRAPE_BASELINE
 @pytest.mark.parametrize("env_id", GRAPES)
 def test_baseline_detaches_the_grape_without_damage(env_id, baseline_episode):
@@ -41,9 +48,11 @@ def test_baseline_detaches_the_grape_without_damage(env_id, baseline_episode):
 
 
 TOMATO = "vt_gym/DetachTomato-v0"
+TOMATO_BASELINE = pytest.mark.xdist_group("tomato-baseline")
 
 
 @pytest.mark.slow
+@TOMATO_BASELINE
 def test_baseline_detaches_the_tomato_without_damage(baseline_episode):
     """The firm (1.5 MPa) tomato leaves a clear imprint at touch (about 0.14 N); the gripper keeps that squeeze when
     it stops, slips are seen and tightened on, and it comes off its stem undamaged (Table I: 43.5 s, 0.67 slips)."""
@@ -52,3 +61,9 @@ def test_baseline_detaches_the_tomato_without_damage(baseline_episode):
     assert not info["damaged"] and not info["unstable"] and not info["dropped"]
     assert info["object"]["detached"] == 1.0
     assert policy.slip_count >= 1
+
+
+@pytest.mark.episode
+@TOMATO_BASELINE
+def test_the_committed_tomato_evaluation_is_what_the_code_gives_now(baseline_episode):
+    assert_reproduces_committed(TOMATO, 0, *baseline_episode(TOMATO, seed=0, max_episode_steps=3600))

@@ -25,7 +25,7 @@ from vt_gym.evaluation.episode import EpisodeJob, run_episode
 from vt_gym.evaluation.metrics import states_per_step
 from vt_gym.evaluation.paper import load_table1
 from vt_gym.evaluation.policy_spec import resolve_policy
-from vt_gym.evaluation.report import strict_json
+from vt_gym.evaluation.report import EPISODE_FIELDS, read_episodes_csv, strict_json
 from vt_gym.evaluation.runner import evaluate
 from vt_gym.evaluation.stats import t_interval, t_quantile, wilson_interval
 from vt_gym.policies import PaperController
@@ -76,6 +76,12 @@ def test_evaluate_writes_every_file_with_sane_values(full_run):
             assert math.isclose(r["compression_pct"], expected) and 3 in states
         assert r["wall_time_s"] > 0 and r["real_time_factor"] > 0
         assert r["parameters"]["env_kwargs"]["tactile_width"] == 64
+    # episodes.csv: the same episodes' scalar outcomes, exactly (what the committed run's freshness check compares)
+    table = read_episodes_csv(out / "episodes.csv")
+    def outcomes(r: dict) -> dict:  # NaN is an empty cell in the table
+        return {k: None if isinstance(r[k], float) and math.isnan(r[k]) else r[k] for k in EPISODE_FIELDS}
+
+    assert [outcomes(row) for row in table] == [outcomes(r) for r in records]
     with (out / "summary.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     assert [row["env_id"] for row in rows] == list(vt_gym.ENV_IDS)

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from support import RIGID_IDS
+from support import RIGID_IDS, assert_reproduces_committed, committed_episodes
 
 from vt_gym.policies import ControllerState
 
 RIGID = list(RIGID_IDS)
-# The rigid tasks' seed-0 episodes serve the per-task checks, the slip ranking (seeds 0-2) and the doubling's
-# reference: one worker runs them all, each once.
+# The rigid tasks' seed-0 episodes serve the per-task checks, the check that the committed evaluation is current
+# and the doubling's reference: one worker runs them all, each once.
 RIGID_BASELINE = pytest.mark.xdist_group("rigid-baseline")
 
 
@@ -35,23 +35,28 @@ def test_baseline_succeeds_without_damage(env_id, baseline_episode):
         assert info["object"]["unplugged_m"] >= 0.01 + 0.03 - 1e-3, info["object"]
 
 
+@pytest.mark.episode
+@RIGID_BASELINE
+@pytest.mark.parametrize("env_id", RIGID)
+def test_the_committed_evaluation_is_what_the_code_gives_now(env_id, baseline_episode):
+    """Seed 0 re-run gives the committed row of baselines/results/episodes.csv exactly, so the ranking tests below,
+    which read the committed three seeds, are about this code (a behaviour change fails here first)."""
+    assert_reproduces_committed(env_id, 0, *baseline_episode(env_id, seed=0))
+
+
 @pytest.fixture(scope="module")
-def rigid_slip_means(baseline_episode) -> dict[str, float]:
-    """Mean baseline slip count per rigid task over seeds 0-2 (each episode must succeed undamaged)."""
-    runs = baseline_episode.many([(env_id, seed, {}) for env_id in RIGID for seed in range(3)])
+def rigid_slip_means() -> dict[str, float]:
+    """Mean slip count per rigid task over the committed evaluation's seeds 0-2 (each must succeed undamaged)."""
     means = {}
-    for i, env_id in enumerate(RIGID):
-        slips = []
-        for seed in range(3):
-            info, policy = runs[3 * i + seed]
-            assert info["success"] and not info["damaged"], (env_id, seed, info)
-            slips.append(policy.slip_count)
-        means[env_id] = float(np.mean(slips))
+    for env_id in RIGID:
+        runs = committed_episodes(env_id)
+        assert [r["seed"] for r in runs] == [0, 1, 2], env_id
+        for r in runs:
+            assert r["success"] and not r["damaged"], r
+        means[env_id] = float(np.mean([r["slips"] for r in runs]))
     return means
 
 
-@pytest.mark.slow
-@RIGID_BASELINE
 def test_slip_counts_rank_as_in_table_1_partly_fitted(rigid_slip_means):
     """Paper Table I: rough connector (11) > smooth connector (5) > egg (1), over 3 seeds.
 
@@ -64,8 +69,6 @@ def test_slip_counts_rank_as_in_table_1_partly_fitted(rigid_slip_means):
     assert egg <= 1.0 and glass <= 1.0, rigid_slip_means
 
 
-@pytest.mark.slow
-@RIGID_BASELINE
 def test_the_egg_slips_at_least_as_often_as_the_glass_as_in_table_1(rigid_slip_means):
     """Paper Table I: egg (1) >= glass (0.67), a prediction (nothing was fitted to it).
 

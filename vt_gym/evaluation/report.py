@@ -114,6 +114,53 @@ def write_summary_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
             writer.writerow({k: _csv_value(row.get(k)) for k in SUMMARY_FIELDS})
 
 
+# The per-episode table (episodes.csv): every scalar outcome of an episode, none of its wall-clock timings (they
+# differ between machines and runs), in full precision (repr), so that a committed table can be compared with a
+# re-run episode exactly.
+EPISODE_FIELDS = (
+    "env_id", "seed", "policy", "success", "damaged", "damage_cause", "dropped", "unstable", "truncated", "steps",
+    "simulated_s", "duration_s", "touch_width_m", "touch_time_s", "final_width_m", "compression_pct", "slips",
+    "peak_squeeze_force_n", "episode_return",
+)
+
+
+def write_episodes_csv(path: Path, records: Iterable[Mapping[str, Any]]) -> None:
+    """One row per episode with the EPISODE_FIELDS (None and NaN as empty cells, floats in full precision)."""
+    with path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=EPISODE_FIELDS)
+        writer.writeheader()
+        for record in records:
+            writer.writerow({k: _exact_csv_value(record.get(k)) for k in EPISODE_FIELDS})
+
+
+def read_episodes_csv(path: Path) -> list[dict[str, Any]]:
+    """The rows of an episodes.csv, typed back: bools, ints, floats (None for empty cells), strings."""
+    types = {"seed": int, "steps": int, "slips": int}
+    bools = {"success", "damaged", "dropped", "unstable", "truncated"}
+    texts = {"env_id", "policy", "damage_cause"}
+    rows = []
+    with Path(path).open(newline="") as fh:
+        for raw in csv.DictReader(fh):
+            row: dict[str, Any] = {}
+            for k, v in raw.items():
+                if k in texts:
+                    row[k] = v
+                elif v == "":
+                    row[k] = None
+                elif k in bools:
+                    row[k] = v == "True"
+                else:
+                    row[k] = types.get(k, float)(v)
+            rows.append(row)
+    return rows
+
+
+def _exact_csv_value(v: Any) -> Any:
+    if isinstance(v, float):
+        return "" if math.isnan(v) else repr(v)
+    return "" if v is None else v
+
+
 def _csv_value(v: Any) -> Any:
     if isinstance(v, float):
         return "" if math.isnan(v) else f"{v:.6g}"

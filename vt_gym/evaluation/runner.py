@@ -1,6 +1,7 @@
 """``evaluate``: run a policy on the Table I tasks, N seeds each, in parallel, and write a results folder.
 
-The folder holds episodes.jsonl (one line per episode: every metric, seed, parameters, timings), summary.csv and
+The folder holds episodes.jsonl (one line per episode: every metric, seed, parameters, timings), episodes.csv (the same
+episodes' scalar outcomes, one row each, without timings), summary.csv and
 summary.md (mean +- std next to the paper's Table I), config.json (what was run, on what machine) and plots/ (Fig. 4
 force trace, slips and compression bars, tactile strips). An existing non-empty folder is only reused with
 ``force=True``, so a finished evaluation is never silently overwritten.
@@ -26,10 +27,17 @@ from vt_gym.evaluation.episode import EpisodeJob, EpisodeResult
 from vt_gym.evaluation.paper import load_table1
 from vt_gym.evaluation.policy_spec import PolicySpec, resolve_policy
 from vt_gym.evaluation.progress import Progress
-from vt_gym.evaluation.report import summarize, summary_markdown, write_jsonl, write_jsonl_line, write_summary_csv
+from vt_gym.evaluation.report import (
+    summarize,
+    summary_markdown,
+    write_episodes_csv,
+    write_jsonl,
+    write_jsonl_line,
+    write_summary_csv,
+)
 from vt_gym.evaluation.selection import check_env_kwargs, select_env_ids, short_name
 
-OUTPUT_FILES = ("episodes.jsonl", "summary.csv", "summary.md", "config.json")
+OUTPUT_FILES = ("episodes.jsonl", "episodes.csv", "summary.csv", "summary.md", "config.json")
 
 
 @dataclass
@@ -153,6 +161,7 @@ def evaluate(
             bar.update(_one_line(res.record))
     records = [r.record for r in sorted(results, key=lambda r: r.index)]
     write_jsonl(out / "episodes.jsonl", records)  # final order: task, then seed
+    write_episodes_csv(out / "episodes.csv", records)
     rows = summarize(records, load_table1())
     write_summary_csv(out / "summary.csv", rows)
     wall = time.perf_counter() - t0
