@@ -376,8 +376,9 @@ def test_parse_sweep_and_points():
 @pytest.mark.slow
 def test_detection_report_end_to_end(tmp_path, capsys):
     out = tmp_path / "report"
+    # small DIGIT images: the report's plumbing end to end (the committed report is at 320x240)
     argv = ["detection-report", "--tasks", "UnplugSmoothConnector", "--seeds", "0", "--sweep", "tau_d_ini=0.02",
-            "--workers", "0", "--out", str(out)]
+            "--workers", "0", "--out", str(out), "--set", "tactile_width=64", "--set", "tactile_height=48"]
     assert main(argv) == 0
     assert "| UnplugSmoothConnector | paper |" in capsys.readouterr().out
     for name in ("episodes.jsonl", "scores.csv", "report.md", "config.json", "plots/timeline_UnplugSmoothConnector.png",
