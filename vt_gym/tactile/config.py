@@ -10,16 +10,19 @@ Units are SI and carry their unit in the name (``_m``, ``_pa``); image intensiti
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
-from vt_gym.validation.params import Params, boolean, integer, number, vector, vectors
+from vt_gym.validation.params import Params, boolean, choice, integer, number, text, vector, vectors
 
 # Largest per-pixel noise std (grey levels): a noise bank holds +-127 levels in int8
 # (optics.NoiseBank), which is 4.2 sigma at 30, over four times the DIGIT's std 7.
 NOISE_STD_MAX = 30
+SHADING_MODELS = ("lambert_brightness", "slopes")
+BACKGROUND_NAMES = ("procedural", "digit_capture")
 
 
 @dataclass(frozen=True)
@@ -96,6 +99,22 @@ class DigitConfig(Params, prefix="tactile_"):
     noise_banks: int = integer(3, 1, 16)
     noise_pad_px: int = integer(48, 1, 256)
     noise_refill_interval: int = integer(600, 0, 100000)
+    # Opt-in optics calibrated against a real DIGIT (docs/digit.md); the defaults keep the frames above bit for bit.
+    # Shading model: "lambert_brightness" = the LEDs' Lambert change on the slopes plus the indentation brightness
+    # above; "slopes" = the Lambert change on the slopes only (indentation_levels unused), so that a flat press
+    # keeps its interior at the background hue and the slopes carry the colour, as in a real DIGIT and in TACTO.
+    shading: str = choice("lambert_brightness", SHADING_MODELS)
+    # No-contact image: "procedural" (tint + LEDs + vignetting above), "digit_capture" (a real DIGIT's no-contact
+    # frame shipped from TACTO's repository under the MIT licence: vt_gym/tactile/data/, see backgrounds.py) or the
+    # path of a user's capture (any image OpenCV reads; portrait captures are turned to landscape, then resized).
+    background: str = text("procedural", path=True)
+    # Brightness factor and per-channel gains on the no-contact image (1 = as captured or built): what the optics
+    # randomisation draws to vary the sensor's brightness and tint per episode (choice: identity by default).
+    background_brightness: float = number(1.0, 0.0, 4.0)
+    background_color_gains_rgb: tuple[float, float, float] = vector((1.0, 1.0, 1.0), 3, 0.0, 4.0)
+    # A calibrated sensor by name (a profile written by `vt-gym calibrate-digit`, vt_gym.tactile.profiles): its
+    # values are the defaults of every other field; fields given explicitly win. None: no profile.
+    profile: str | None = text(None)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -105,11 +124,24 @@ class DigitConfig(Params, prefix="tactile_"):
                 raise ValueError(f"{self.flat_name(name)} must hold one entry per light ({n} in "
                                  f"{self.flat_name('light_angles_deg')}), "
                                  f"got {getattr(self, name)!r}")
+        self._check_background()
+        if self.profile is not None:
+            from vt_gym.tactile.profiles import find_profile
+
+            find_profile(self.profile, self.flat_name("profile"))  # an unknown name fails here, at make time
         if self.gel_smoothing_sigma_m > self.sensing_width_m / 4:
             raise ValueError(
                 f"{self.flat_name('gel_smoothing_sigma_m')} must be at most sensing_width_m / 4 = "
                 f"{self.sensing_width_m / 4:g} m, got {self.gel_smoothing_sigma_m:g}"
             )
+
+    def _check_background(self) -> None:
+        """``background`` is one of BACKGROUND_NAMES or the path of an existing file (stored as a string)."""
+        value = os.fspath(self.background)
+        object.__setattr__(self, "background", value)
+        if value not in BACKGROUND_NAMES and not os.path.isfile(value):
+            raise ValueError(f"{self.flat_name('background')} must be one of {list(BACKGROUND_NAMES)} or the path of "
+                             f"an image file, got {value!r} (no such file)")
 
     @classmethod
     def allowed_keys(cls) -> tuple[str, ...]:
@@ -119,11 +151,15 @@ class DigitConfig(Params, prefix="tactile_"):
     @classmethod
     def create(cls, **overrides: Any) -> DigitConfig:
         """Defaults with ``overrides`` applied (lists from JSON/YAML become tuples); unknown keys raise TypeError
-        listing the allowed ones."""
+        listing the allowed ones. With ``profile``, the profile's values replace the defaults first."""
         allowed = cls.allowed_keys()
         unknown = sorted(set(overrides) - set(allowed))
         if unknown:
             raise TypeError(f"unknown DIGIT config key(s) {unknown}; allowed keys: {', '.join(allowed)}")
+        if overrides.get("profile") is not None:
+            from vt_gym.tactile.profiles import load_profile
+
+            overrides = {**load_profile(overrides["profile"], cls.flat_name("profile")), **overrides}
         return cls(**overrides)
 
 

@@ -5,9 +5,10 @@ Kept apart from the contact geometry like robosuite's Observable keeps the corru
 1. gel elasticity: Gaussian smoothing of the indentation (sigma in metres, from the config);
 2. surface normals from the gradient of the pressed surface;
 3. three coloured point LEDs behind the gel (red, green, blue from different sides, as on the DIGIT and in TACTO),
-   Lambertian coating: the change of n.l against the flat gel colours the slopes of the imprint, plus a lumped
-   brightness term that grows with the indentation;
-4. added to a procedural, deterministic background (tint + the flat gel lit by the same LEDs, with vignetting);
+   Lambertian coating: the change of n.l against the flat gel colours the slopes of the imprint, plus (shading
+   "lambert_brightness", the default) a lumped brightness term that grows with the indentation, or not ("slopes");
+4. added to the no-contact image: procedural and deterministic (tint + the flat gel lit by the same LEDs, with
+   vignetting, the default) or a real DIGIT capture (:mod:`vt_gym.tactile.backgrounds`);
 5. per-pixel Gaussian noise from the sensor's own generator (:class:`NoiseBank`).
 
 Only the contact region is shaded, on the geometry's sample grid; the rest of the frame is the precomputed
@@ -21,6 +22,7 @@ import math
 import cv2
 import numpy as np
 
+from vt_gym.tactile.backgrounds import load_capture
 from vt_gym.tactile.config import DigitConfig, ImageGrid
 from vt_gym.tactile.noise_add import add_noise
 from vt_gym.tactile.noise_fill import fill_levels, level_tables
@@ -63,14 +65,7 @@ class DigitOptics:
         x = ((np.arange(self.width) + 0.5) / self.width - 0.5) * cfg.sensing_width_m
         y = ((np.arange(self.height) + 0.5) / self.height - 0.5) * cfg.sensing_height_m
         colors = np.asarray(cfg.light_colors_rgb, dtype=np.float64)
-        # Background at every pixel: tint + flat gel lit by the LEDs, times vignetting.
-        px, py = np.meshgrid(x, y)
-        vig, lights = self._lights(px, py)
-        background = np.asarray(cfg.background_tint_rgb, dtype=np.float64) + 0.0 * px[..., None]
-        for i, (_, _, lz, w) in enumerate(lights):
-            background += (cfg.background_light_levels * w * -lz)[..., None] * colors[i]
-        background *= vig[..., None]
-        self.background = np.clip(np.rint(background), 0, 255).astype(np.uint8)
+        self.background = self._background(x, y, colors)
         self.background.setflags(write=False)
         # The signed form (level - 128, see SIGNED_OFFSET) that frames are built in before the noise is added.
         self.background_signed = to_signed(self.background)
@@ -87,10 +82,33 @@ class DigitOptics:
         self.colors = np.vstack([colors, np.ones((1, 3))]).astype(np.float32)
         # brightness = levels x (1 - exp(-depth / scale)) x vignetting = expm1(-depth / scale) x this
         self.bright_gain = (-cfg.indentation_levels * vig_s).astype(np.float32)
+        # the "slopes" model has no brightness term (config.shading)
+        self._brightness = cfg.shading == "lambert_brightness"
         # Sobel kernel sum (8) and pitch: gradient of the pressed surface per metre; brightness exponent per metre.
         self._sobel_x = 1.0 / (8.0 * self.pitch_x_m)
         self._sobel_y = 1.0 / (8.0 * self.pitch_y_m)
         self._bright_rate = -1.0 / cfg.indentation_scale_m
+
+    def _background(self, x: np.ndarray, y: np.ndarray, colors: np.ndarray) -> np.ndarray:
+        """The no-contact image (uint8 HxWx3, read-only): procedural or a capture (config.background), times the
+        brightness and the per-channel gains."""
+        cfg = self.config
+        if cfg.background == "procedural":
+            # tint + flat gel lit by the LEDs, times vignetting
+            px, py = np.meshgrid(x, y)
+            vig, lights = self._lights(px, py)
+            background = np.asarray(cfg.background_tint_rgb, dtype=np.float64) + 0.0 * px[..., None]
+            for i, (_, _, lz, w) in enumerate(lights):
+                background += (cfg.background_light_levels * w * -lz)[..., None] * colors[i]
+            background *= vig[..., None]
+        else:
+            background = load_capture(cfg.background, self.width, self.height).astype(np.float64)
+        gains = cfg.background_brightness * np.asarray(cfg.background_color_gains_rgb, dtype=np.float64)
+        if np.any(gains != 1.0):
+            background = background * gains
+        image = np.clip(np.rint(background), 0, 255).astype(np.uint8)
+        image.setflags(write=False)
+        return image
 
     def _lights(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, list[tuple[np.ndarray, ...]]]:
         """Vignetting and, per LED, the unit vector to it (lx, ly, lz) and its weight at gel points (x, y, 0)."""
@@ -125,7 +143,7 @@ class DigitOptics:
         h, w = depth.shape
         delta = shade_samples(np.ascontiguousarray(depth, dtype=np.float32), i0, j0, self.neg_lx, self.neg_ly,
                               self.lz, self.gain, self.bright_gain, self.colors, self._sobel_x, self._sobel_y,
-                              self._bright_rate)
+                              self._bright_rate, self._brightness)
         r0, c0, a, b, e, f = self._pixel_window(h, w, i0, j0)
         return compose(delta, r0, c0, self.grid.step_u, self.grid.step_v, (a, b), (e, f), self.background_signed)
 

@@ -16,11 +16,11 @@ from numba import njit
 @njit(cache=True, nogil=True)
 def shade_samples(depth: np.ndarray, i0: int, j0: int, neg_lx: np.ndarray, neg_ly: np.ndarray, lz: np.ndarray,
                   gain: np.ndarray, bright_gain: np.ndarray, colors: np.ndarray, sobel_x: float, sobel_y: float,
-                  bright_rate: float) -> np.ndarray:
+                  bright_rate: float, brightness: bool) -> np.ndarray:
     """Colour change (h, w, 3) of the smoothed samples ``depth`` at ``[i0:, j0:]`` (see ``DigitOptics.render``).
 
     Gradient: 3x3 Sobel (border replicated) times ``sobel_x``/``sobel_y``; per LED l the Lambert term's change
-    gain (max(n.l, 0) - n0.l) with n.l = (-h_x l_x - h_y l_y - l_z) / N; plus the brightness
+    gain (max(n.l, 0) - n0.l) with n.l = (-h_x l_x - h_y l_y - l_z) / N; plus, if ``brightness``, the brightness
     expm1(depth x ``bright_rate``) x bright_gain in every channel.
 
     Row by row, each step a loop over slices indexed by the bare loop variable (an offset index keeps numba's
@@ -49,13 +49,16 @@ def shade_samples(depth: np.ndarray, i0: int, j0: int, neg_lx: np.ndarray, neg_l
             gy[j] = ((bot[a] - top[a]) + 2.0 * (bot[j] - top[j]) + (bot[b] - top[b])) * sobel_y
         for j in range(w):
             inv_n[j] = 1.0 / math.sqrt(1.0 + gx[j] * gx[j] + gy[j] * gy[j])
-        bright_row = bright_gain[si, j0:j0 + w]
-        for j in range(w):
-            # expm1(0) x gain is 0 (expm1 is a library call per sample: most of the loop's cost)
-            bright = 0.0 if mid[j] == 0.0 else math.expm1(mid[j] * bright_rate) * bright_row[j]
-            acc[0, j] = bright * colors[n_lights, 0]
-            acc[1, j] = bright * colors[n_lights, 1]
-            acc[2, j] = bright * colors[n_lights, 2]
+        if brightness:
+            bright_row = bright_gain[si, j0:j0 + w]
+            for j in range(w):
+                # expm1(0) x gain is 0 (expm1 is a library call per sample: most of the loop's cost)
+                bright = 0.0 if mid[j] == 0.0 else math.expm1(mid[j] * bright_rate) * bright_row[j]
+                acc[0, j] = bright * colors[n_lights, 0]
+                acc[1, j] = bright * colors[n_lights, 1]
+                acc[2, j] = bright * colors[n_lights, 2]
+        else:
+            acc[:, :] = 0.0
         for li in range(n_lights):
             lx_row = neg_lx[li, si, j0:j0 + w]
             ly_row = neg_ly[li, si, j0:j0 + w]
