@@ -10,6 +10,8 @@ import warnings
 from pathlib import Path
 from typing import Any
 
+from vt_gym import cli_digit
+
 
 def _cmd_bench(args: argparse.Namespace) -> int:
     import cv2
@@ -396,6 +398,7 @@ def build_parser() -> argparse.ArgumentParser:
     dc.add_argument("--check", action="store_true", help="only list the generated blocks that differ (exit 1 if any)")
     dc.add_argument("--root", type=Path, help="the checkout (default: the one vt_gym is imported from)")
     dc.set_defaults(func=_cmd_docs)
+    cli_digit.add_parser(sub)
     return parser
 
 

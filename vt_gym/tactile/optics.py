@@ -147,6 +147,18 @@ class DigitOptics:
         r0, c0, a, b, e, f = self._pixel_window(h, w, i0, j0)
         return compose(delta, r0, c0, self.grid.step_u, self.grid.step_v, (a, b), (e, f), self.background_signed)
 
+    def shading_delta(self, depth: np.ndarray, i0: int = 0, j0: int = 0) -> np.ndarray:
+        """The colour change (float32 HxWx3, levels, before rounding and saturation) that ``render`` adds to the
+        background for the smoothed samples ``[i0:, j0:]``: what the calibration fits against a real press."""
+        h, w = depth.shape
+        delta = shade_samples(np.ascontiguousarray(depth, dtype=np.float32), i0, j0, self.neg_lx, self.neg_ly,
+                              self.lz, self.gain, self.bright_gain, self.colors, self._sobel_x, self._sobel_y,
+                              self._bright_rate, self._brightness)
+        r0, c0, a, b, e, f = self._pixel_window(h, w, i0, j0)
+        image = np.zeros((self.height, self.width, 3), np.float32)
+        image[a:b, e:f] = self._upsample(delta)[a - r0:b - r0, e - c0:f - c0]
+        return image
+
     def depth_pixels(self, depth: np.ndarray, i0: int, j0: int) -> tuple[np.ndarray, int, int]:
         """The smoothed samples ``[i0:, j0:]`` upsampled to image pixels: (float32 block in metres, row, col)."""
         r0, c0, a, b, e, f = self._pixel_window(*depth.shape, i0, j0)
