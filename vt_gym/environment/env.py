@@ -125,7 +125,7 @@ class TactileManipulationEnv(gym.Env):
     def _load_world(self) -> dict[str, float]:
         """The episode's world; with domain randomisation, its object's drawn parameter values (else empty)."""
         scene = self.scene
-        if self.randomization is None:
+        if self.randomization is None or not self.randomization.ranges:  # no object draw (optics only or nothing)
             scene.load(self.task.make_object, self.np_random)
             return {}
         values = self.randomization.draw(self.np_random)
@@ -142,14 +142,19 @@ class TactileManipulationEnv(gym.Env):
         are mounted on persists (vt_gym.sim.scene), built otherwise."""
         w, h = self.tactile_size
         seeds = [int(self.np_random.integers(0, 2**63 - 1)) for _ in self.scene.gel_links()]
+        config = self._digit_config
+        if self.randomization is not None:  # the episode's optics (vt_gym.environment.randomization)
+            config, drawn = self.randomization.draw_optics(self.np_random, config)
+            self._randomized.update(drawn)
         robot = self.scene.robot.body_id
-        if self.sensors and all(s.client is self.scene.client and s.body == robot for s in self.sensors):
+        if self.sensors and all(s.client is self.scene.client and s.body == robot and s.config == config
+                                for s in self.sensors):
             for sensor, seed in zip(self.sensors, seeds):
                 sensor.restart(seed, same_bodies=self.scene.restored)
             return self.sensors
         from vt_gym.tactile import DigitSensor  # the DIGIT code only where the DIGITs are on
 
-        return [DigitSensor.from_config(self.scene.client, robot, link, config=self._digit_config, width=w, height=h,
+        return [DigitSensor.from_config(self.scene.client, robot, link, config=config, width=w, height=h,
                                         seed=seed)
                 for link, seed in zip(self.scene.gel_links(), seeds)]
 

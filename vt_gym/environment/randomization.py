@@ -3,12 +3,17 @@ the env's ``np_random`` at reset, so a policy (or the baseline) meets a new obje
 
 ``gym.make(id, randomize={"friction": (0.7, 1.3), "mass_kg": (0.8, 1.2)})`` or a ``[randomize]`` table in the task
 spec (``friction = [0.7, 1.3]``): per parameter a factor range (low, high) on the spec's value, drawn uniformly. The
-drawn values are in every ``info["randomized"]`` (and in the evaluation's ``episodes.jsonl``). Only the object's
-parameters can vary: the robot and the DIGITs persist across resets (vt_gym.sim.scene), the object is spawned anew.
+drawn values are in every ``info["randomized"]`` (and in the evaluation's ``episodes.jsonl``). The object's
+parameters vary (the object is spawned anew; the robot persists across resets, vt_gym.sim.scene), and so can the
+DIGITs' optics (OPTICS_FIELDS, by their flat names: ``tactile_noise_std = [0.7, 1.3]``): a scalar is scaled by one
+factor, a vector (``tactile_light_intensities``, ``tactile_background_color_gains_rgb``) by one factor per entry,
+drawn after the object's values and the sensors' noise seeds, so that the object's draws are those of an env
+without optics randomisation.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -18,6 +23,12 @@ import numpy as np
 
 from vt_gym.specs.task_spec import TaskSpec
 
+# The optics a [randomize] table can vary (DigitConfig fields; flat names "tactile_<field>"): the sensor's brightness
+# and tint, its LED strength (all together or per LED) and its noise.
+OPTICS_FIELDS = ("background_brightness", "background_color_gains_rgb", "light_intensities", "shading_gain",
+                 "noise_std")
+OPTICS_PREFIX = "tactile_"
+
 
 @dataclass(frozen=True)
 class Randomization:
@@ -25,6 +36,7 @@ class Randomization:
 
     ranges: dict[str, tuple[float, float]]
     base: dict[str, float]
+    optics: dict[str, tuple[float, float]] = dataclasses.field(default_factory=dict)  # by flat name
 
     @classmethod
     def create(cls, spec: TaskSpec, ranges: Mapping[str, Sequence[float]] | None) -> Randomization | None:
@@ -38,10 +50,12 @@ class Randomization:
         allowed = object_values(spec)
         checked: dict[str, tuple[float, float]] = {}
         base: dict[str, float] = {}
-        for name in sorted(ranges):
+        optics = {name: _optics_range(spec, name, ranges[name]) for name in sorted(ranges) if _is_optics(name)}
+        for name in sorted(set(ranges) - set(optics)):
             if name not in allowed:
                 raise TypeError(f"randomize: unknown or non-numeric object parameter {name!r} for {spec.id}; "
-                                f"allowed: {sorted(allowed)}")
+                                f"allowed: {sorted(allowed)} and the optics "
+                                f"{[OPTICS_PREFIX + f for f in OPTICS_FIELDS]}")
             low, high = _factor_range(name, ranges[name])
             value = allowed[name]
             for factor in (low, high):  # both ends must be values the object accepts
@@ -51,11 +65,45 @@ class Randomization:
                     raise ValueError(f"randomize: {name} x {factor:g} = {value * factor:g} is not allowed: {error}") \
                         from None
             checked[name], base[name] = (low, high), value
-        return cls(checked, base)
+        return cls(checked, base, optics)
 
     def draw(self, rng: np.random.Generator) -> dict[str, float]:
-        """This episode's values: base x a factor uniform in its range, drawn in name order from ``rng``."""
+        """This episode's object values: base x a factor uniform in its range, drawn in name order from ``rng``."""
         return {name: self.base[name] * float(rng.uniform(low, high)) for name, (low, high) in self.ranges.items()}
+
+    def draw_optics(self, rng: np.random.Generator, digit: Any) -> tuple[Any, dict[str, Any]]:
+        """This episode's DigitConfig and its drawn optics values (by flat name); no draw without optics ranges."""
+        values: dict[str, Any] = {}
+        for name, (low, high) in self.optics.items():
+            field_name = name[len(OPTICS_PREFIX):]
+            base = getattr(digit, field_name)
+            if isinstance(base, tuple):
+                values[name] = tuple(v * float(rng.uniform(low, high)) for v in base)
+            else:
+                values[name] = base * float(rng.uniform(low, high))
+        if not values:
+            return digit, {}
+        changed = dataclasses.replace(digit, **{name[len(OPTICS_PREFIX):]: v for name, v in values.items()})
+        return changed, {name: list(v) if isinstance(v, tuple) else v for name, v in values.items()}
+
+
+def _is_optics(name: str) -> bool:
+    return name.startswith(OPTICS_PREFIX) and name[len(OPTICS_PREFIX):] in OPTICS_FIELDS
+
+
+def _optics_range(spec: TaskSpec, name: str, value: Any) -> tuple[float, float]:
+    """A validated factor range on an optics field: both ends must give a DigitConfig the sensor accepts."""
+    low, high = _factor_range(name, value)
+    digit = spec.tactile_spec.digit
+    field_name = name[len(OPTICS_PREFIX):]
+    base = getattr(digit, field_name)
+    for factor in (low, high):
+        scaled = tuple(v * factor for v in base) if isinstance(base, tuple) else base * factor
+        try:
+            dataclasses.replace(digit, **{field_name: scaled})
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"randomize: {name} x {factor:g} is not allowed: {error}") from None
+    return low, high
 
 
 def _factor_range(name: str, value: Any) -> tuple[float, float]:
