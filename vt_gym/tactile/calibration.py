@@ -6,7 +6,7 @@ What each input gives (docs/digit.md, "Calibrating your DIGIT"):
   :mod:`vt_gym.tactile.backgrounds` does); without presses, the LED directions (per colour channel, the direction
   from the image centre to the centroid of the channel's light above its mean: where that LED's light bleeds in);
   with two or more
-  captures, the temporal noise std (per pixel the captures' spread, its median over the frame; one capture cannot
+  captures, the temporal noise std (per pixel the captures' variance, its mean over the frame; one capture cannot
   show it, and the noise std is then left as it is, TACTO's 7 by default);
 - **presses of a ball of known radius** (optional): the shading gain. Per press the contact centre is the
   centroid of the colour change, and the press depth d is the one of 25 depths (0.2-1.8 x the depth whose contact
@@ -70,11 +70,12 @@ def mean_background(captures: Sequence[np.ndarray], width: int, height: int) -> 
 
 
 def temporal_noise_std(captures: Sequence[np.ndarray], width: int, height: int) -> float | None:
-    """Median over pixels and channels of the captures' per-pixel standard deviation; None for one capture."""
+    """Root of the mean over pixels and channels of the captures' per-pixel variance (unbiased: ddof 1), None for one
+    capture. Light drifting between captures counts as noise: take them in one session, a second or so apart."""
     if len(captures) < 2:
         return None
     stack = np.stack([fit_to_size(c, width, height).astype(np.float64) for c in captures])
-    return float(np.median(stack.std(axis=0, ddof=1)))
+    return float(np.sqrt(stack.var(axis=0, ddof=1).mean()))
 
 
 def light_angles(background: np.ndarray, config: DigitConfig) -> tuple[float, ...]:

@@ -156,7 +156,7 @@ class DigitConfig(Params, prefix="tactile_"):
         unknown = sorted(set(overrides) - set(allowed))
         if unknown:
             raise TypeError(f"unknown DIGIT config key(s) {unknown}; allowed keys: {', '.join(allowed)}")
-        if overrides.get("profile") is not None:
+        if isinstance(overrides.get("profile"), str):  # anything else: the field's own error below
             from vt_gym.tactile.profiles import load_profile
 
             overrides = {**load_profile(overrides["profile"], cls.flat_name("profile")), **overrides}
