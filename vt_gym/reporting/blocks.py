@@ -27,6 +27,12 @@ def fitted_and_predicted(root: Path) -> str:
     return fitted_and_predicted_markdown()
 
 
+def digit_optics(root: Path) -> str:
+    from vt_gym.tactile.optics_study import docs_block  # the DIGIT code only for this block
+
+    return docs_block(root)
+
+
 GENERATORS: dict[str, Callable[[Path], str]] = {
     "table1": results_tables.table1,
     "table1-fidelity": results_tables.table1_fidelity,
@@ -41,6 +47,7 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "speed-tactile": speed_tables.speed_tactile,
     "speed-detector": speed_tables.speed_detector,
     "fitted-and-predicted": fitted_and_predicted,
+    "digit-optics": digit_optics,
 }
 
 

@@ -123,6 +123,11 @@ def markdown(data: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def docs_block(root: Path) -> str:
+    """The docs' ``digit-optics`` block, from the committed docs/digit/optics_measurements.json."""
+    return markdown(json.loads((root / "docs" / "digit" / "optics_measurements.json").read_text()))
+
+
 def figure(tacto_dir: Path) -> np.ndarray:
     """Rows: the contacts; columns: our default optics, the tacto_digit profile, TACTO (its frame turned like our
     capture). Noise-free, 320x240 each, BGR for cv2.imwrite."""
