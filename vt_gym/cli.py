@@ -62,6 +62,13 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         rows = [bench_detector()]
         print(format_detector_bench(rows[0]))
         workload = {"detector": "ChangeDetector", "frame": [rows[0].width, rows[0].height], "frames": rows[0].frames}
+    elif args.what == "contact":
+        from vt_gym.bench.contact_bench import bench_contact
+        from vt_gym.reporting.contact_tables import contact_markdown
+
+        rows, workload = bench_contact(args.label, args.tasks, args.seed, parse_assignments(args.env_kwarg,
+                                       "--env-kwarg"), out=args.out, note=args.note)
+        print(contact_markdown({"rows": rows}))
     else:
         from vt_gym.bench.tactile_bench import format_bench, run_tactile_bench
 
@@ -280,8 +287,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     bench = sub.add_parser("bench", help="measure speed: 'env' (physics + control), 'tactile' (DIGIT renderer), "
-                                         "'detector' (the paper's change detector), 'vector' (parallel envs)")
-    bench.add_argument("what", choices=["env", "tactile", "detector", "vector"])
+                                         "'detector' (the paper's change detector), 'vector' (parallel envs); "
+                                         "'contact': force against image on every object (issue 25)")
+    bench.add_argument("what", choices=["env", "tactile", "detector", "vector", "contact"])
     bench.add_argument("--tasks", nargs="*", help="env ids (default: all registered)")
     bench.add_argument(
         "--seconds", type=float, default=20.0, help="simulated seconds per env (wall seconds for tactile)"
@@ -300,6 +308,11 @@ def build_parser() -> argparse.ArgumentParser:
                        help="vector bench: DIGIT image size (default 320x240; training's default is 64x48)")
     bench.add_argument("--out", type=Path, metavar="FILE.json",
                        help="also write the rows with the machine, workload, command line and date as JSON")
+    bench.add_argument("--seed", type=int, default=0, help="contact bench: the episodes' seed")
+    bench.add_argument("--env-kwarg", action="append", metavar="KEY=VALUE", help="contact bench: an env kwarg "
+                       "of the configuration measured (repeatable)")
+    bench.add_argument("--label", default="shipped", help="contact bench: the configuration's name in --out "
+                       "(replaces a configuration of that name, else is appended)")
     bench.add_argument("--note", help="with --out: what else ran on the machine, e.g. 'other processes running'")
     bench.set_defaults(func=_cmd_bench)
 

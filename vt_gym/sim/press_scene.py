@@ -64,3 +64,31 @@ def press_scene(obj: str, sphere_radius_m: float) -> tuple[BulletClient, int, in
         shape = client.createCollisionShape(pybullet.GEOM_SPHERE, radius=sphere_radius_m)
     sphere = client.createMultiBody(0.0, shape, basePosition=[0, 0, 0.05])
     return client, gel, sphere
+
+
+class PushedSphere:
+    """A free sphere in an existing world that slides along one axis only (a prismatic constraint to the world, no
+    rotation), pushed by a world-frame force at its centre: ``vt-gym bench contact`` presses one into a robot's DIGIT
+    with a known force, whatever gel model the robot's pads have. Free, a sphere pressed on a vertical pad rolls off."""
+
+    def __init__(self, client: BulletClient, radius_m: float, mass_kg: float, position_m: np.ndarray,
+                 axis: np.ndarray) -> None:
+        self.client = client
+        shape = client.createCollisionShape(pybullet.GEOM_SPHERE, radius=radius_m)
+        start = [float(v) for v in position_m]
+        self.body = client.createMultiBody(mass_kg, shape, basePosition=start)
+        client.createConstraint(self.body, -1, -1, -1, pybullet.JOINT_PRISMATIC, [float(v) for v in axis],
+                                [0.0, 0.0, 0.0], start)
+        self.mass_kg = mass_kg
+        # the world's own gravity (zero in rigid worlds, whose weights are applied as forces): cancelled by push()
+        self._gravity = float(client.getPhysicsEngineParameters()["gravityAccelerationZ"])
+
+    def push(self, force_n: np.ndarray) -> None:
+        """Apply ``force_n`` (world frame) at the centre for the next physics step, the sphere's weight cancelled."""
+        position, _ = self.client.getBasePositionAndOrientation(self.body)
+        fx, fy, fz = (float(v) for v in force_n)
+        self.client.applyExternalForce(self.body, -1, [fx, fy, fz - self.mass_kg * self._gravity], position,
+                                       pybullet.WORLD_FRAME)
+
+    def remove(self) -> None:
+        self.client.removeBody(self.body)
