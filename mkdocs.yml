@@ -41,6 +41,7 @@ nav:
       - Robustness: results/robustness.md
       - Detection report: results/detection.md
       - Learned policies: results/learned.md
+      - Force and image (issue 25): results/contact.md
   - Performance: performance.md
   - Known limits: limits.md
   - Architecture: architecture.md

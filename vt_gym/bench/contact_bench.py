@@ -181,7 +181,25 @@ def closing_figures(trace: ClosingTrace, grip_target_n: float = GRIP_TARGET_N,
     out["saturation"] = {"frame": k, "grip_n": float(grip[k]), "reached_target": reached,
                          "fraction": [float(x) for x in a["saturated"][k]],
                          "no_contact_fraction": [float(x) for x in a["saturated"][0]]}
+    out["curve"] = contact_curve(trace)
     return out
+
+
+def contact_curve(trace: ClosingTrace, lead_frames: int = 3, stride: int = 3) -> dict[str, Any]:
+    """Every ``stride``-th frame from just before the first force or imprint to the last, rounded (mN, 0.1 um,
+    0.01 %): what a plot of force against indentation needs, small enough to commit."""
+    a = trace.arrays()
+    contact = _first((a["force_n"] > 0).any(axis=1) | (a["max_depth_m"] > 0).any(axis=1))
+    start = len(a["width_m"]) if contact is None else max(0, contact - lead_frames)
+    frames = np.arange(start, len(a["width_m"]), stride)
+    if frames.size and frames[-1] != len(a["width_m"]) - 1:
+        frames = np.append(frames, len(a["width_m"]) - 1)  # the last frame, the highest grip, always
+
+    def rounded(values: np.ndarray, digits: int) -> list:
+        return np.round(values[frames], digits).tolist()
+
+    return {"frame": frames.tolist(), "force_n": rounded(a["force_n"], 3), "max_depth_m": rounded(a["max_depth_m"], 7),
+            "saturated": rounded(a["saturated"], 4)}
 
 
 # ---------------------------------------------------------------------------------------------- the pressed sphere

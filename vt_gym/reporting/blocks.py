@@ -11,7 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from vt_gym.reporting import results_tables, speed_tables
+from vt_gym.reporting import contact_tables, results_tables, speed_tables
 
 BLOCK = re.compile(r"(<!-- generated: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- end generated -->)", re.DOTALL)
 DOC_GLOBS = ("README.md", "docs/**/*.md")
@@ -40,6 +40,7 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "speed-env": speed_tables.speed_env,
     "speed-tactile": speed_tables.speed_tactile,
     "speed-detector": speed_tables.speed_detector,
+    "contact": contact_tables.contact,
     "fitted-and-predicted": fitted_and_predicted,
 }
 

@@ -17,7 +17,7 @@ OBJECT_TARGETS = ("target", "", "> 0 and <= 0.3", "within one step", "0.9-1.1", 
 
 
 def _pair(values: Sequence[float | None], fmt: str, scale: float = 1.0) -> str:
-    return " / ".join("-" if v is None else format(v * scale, fmt) for v in values)
+    return " / ".join("-" if v is None else format(v * scale if scale != 1.0 else v, fmt) for v in values)
 
 
 def _lag(o: dict[str, Any]) -> str:
