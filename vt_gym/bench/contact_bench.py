@@ -39,7 +39,7 @@ from vt_gym.specs.task_spec import load_task, task_files
 SINGLE_OBJECT_KINDS = ("unplug", "lift", "detach")  # not "pick_from_bunch": a sequence of grapes, not one object
 GRIP_TARGET_N = 8.0  # issue 25: the saturation target is stated at an 8 N press
 FORCE_LEVELS_N = (1.0, 2.0, 4.0, 8.0)  # where the two fingers' indentations are compared at equal force
-HORIZON_S = 20.0  # choice: every object reaches 8 N within 12 s of the reset with the shipped model
+HORIZON_S = 20.0  # choice, set before measuring: 1.8 s of calibration, up to 6 s of closing to touch, room to 8 N
 SPHERE_RADIUS_M = 0.01  # issue 25's sphere, R 10 mm
 SPHERE_MASS_KG = 0.05  # choice: only its dynamics while settling depend on it (the world's gravity is cancelled)
 PRESS_FORCES_N = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0)  # issue 25: 0.1-10 N
