@@ -11,11 +11,11 @@ import pytest
 from support import SMALL_TACTILE
 
 import vt_gym  # noqa: F401
+from vt_gym.bench.optics_bench import HALF_SIZE_M, Bench, ridge_contrast, saturated_percent
 from vt_gym.tactile import press_fields as pf
 from vt_gym.tactile.backgrounds import DIGIT_CAPTURE
 from vt_gym.tactile.config import DigitConfig, ImageGrid
 from vt_gym.tactile.optics import DigitOptics, NoiseBank
-from vt_gym.tactile.optics_study import HALF_SIZE_M, Bench, ridge_contrast, saturated_percent
 from vt_gym.tactile.profiles import PROFILES_ENV
 
 # SHA-256 of the five default frames below, rendered by the code before the opt-in optics existed (commit becb056)

@@ -71,6 +71,16 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         rows, workload = bench_contact(args.label, args.tasks, args.seed, parse_assignments(args.env_kwarg,
                                        "--env-kwarg"), out=args.out, note=args.note)
         print(contact_markdown({"rows": rows}))
+    elif args.what == "optics":
+        from vt_gym.bench.optics_bench import figure, measure
+        from vt_gym.reporting.optics_tables import markdown
+
+        args.out = args.out or Path("docs/digit/optics_measurements.json")
+        rows = [measure()]
+        cv2.imwrite(str(args.out.parent / "optics_figure.png"), figure(args.out.parent))
+        print(markdown(rows[0]))
+        workload = {"optics": list(rows[0]["models"]), "image": rows[0]["image"],
+                    "timing": "optics alone (smoothing, shading, noise), median of 500 frames, best of 5"}
     else:
         from vt_gym.bench.tactile_bench import format_bench, run_tactile_bench
 
@@ -290,8 +300,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser("bench", help="measure speed: 'env' (physics + control), 'tactile' (DIGIT renderer), "
                                          "'detector' (the paper's change detector), 'vector' (parallel envs); "
-                                         "'contact': force against image on every object (issue 25)")
-    bench.add_argument("what", choices=["env", "tactile", "detector", "vector", "contact"])
+                                         "'contact': force against image on every object (issue 25); "
+                                         "'optics': saturation, ridge contrast and ms per frame of each optics model, "
+                                         "and the figure beside TACTO's frames")
+    bench.add_argument("what", choices=["env", "tactile", "detector", "vector", "contact", "optics"])
     bench.add_argument("--tasks", nargs="*", help="env ids (default: all registered)")
     bench.add_argument(
         "--seconds", type=float, default=20.0, help="simulated seconds per env (wall seconds for tactile)"

@@ -33,7 +33,7 @@ press_fields = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(press_fields)
 
 WIDTH, HEIGHT = 240, 320  # TACTO's DIGIT image, portrait
-# contact name -> field on TACTO's gel grid; the same shapes as docs/digit.md's figure (vt_gym.tactile.optics_study)
+# contact name -> field on TACTO's gel grid; the same shapes as docs/digit.md's figure (vt_gym.bench.optics_bench)
 CONTACTS = {
     "ball": lambda x, y: press_fields.ball(x, y, 0.01, 0.0015),
     "flat": lambda x, y: press_fields.flat_punch(x, y, 0.002, half_size_m=(0.005, 0.006)),

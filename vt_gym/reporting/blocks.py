@@ -11,7 +11,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from vt_gym.reporting import contact_tables, results_tables, speed_tables
+from vt_gym.reporting import contact_tables, optics_tables, results_tables, speed_tables
+from vt_gym.specs.labels import fitted_and_predicted_markdown
 
 BLOCK = re.compile(r"(<!-- generated: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- end generated -->)", re.DOTALL)
 DOC_GLOBS = ("README.md", "docs/**/*.md")
@@ -19,18 +20,7 @@ DOC_GLOBS = ("README.md", "docs/**/*.md")
 
 def fitted_and_predicted(root: Path) -> str:
     """The docs' list of fitted and predicted values, from the labels in envs/*.toml and baselines/*.toml."""
-    try:
-        from vt_gym.specs.labels import fitted_and_predicted_markdown
-    except ImportError as exc:
-        raise RuntimeError("the 'fitted-and-predicted' block needs vt_gym.specs.labels.fitted_and_predicted_markdown "
-                           f"(the labels work of issue 24), which this checkout does not have: {exc}") from exc
     return fitted_and_predicted_markdown()
-
-
-def digit_optics(root: Path) -> str:
-    from vt_gym.tactile.optics_study import docs_block  # the DIGIT code only for this block
-
-    return docs_block(root)
 
 
 GENERATORS: dict[str, Callable[[Path], str]] = {
@@ -48,7 +38,7 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "speed-detector": speed_tables.speed_detector,
     "contact": contact_tables.contact,
     "fitted-and-predicted": fitted_and_predicted,
-    "digit-optics": digit_optics,
+    "digit-optics": optics_tables.docs_block,
 }
 
 

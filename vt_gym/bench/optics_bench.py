@@ -1,17 +1,16 @@
 """The optics measured on known contacts: saturated pixels, ridge contrast against press depth, time per frame, and the
 figure of our frames next to TACTO's (docs/digit.md).
 
-    python -m vt_gym.tactile.optics_study --out docs/digit
+    vt-gym bench optics --out docs/digit/optics_measurements.json
 
-renders vt_gym.tactile.press_fields' contacts on the full sample grid with each optics model (``MODELS``) and writes
-``optics_measurements.json`` and ``optics_figure.png`` (with TACTO's committed frames, docs/digit/tacto_*.png, written
-by docs/digit/tacto_frames.py). Times are the optics alone (smoothing, shading, noise), not the contact geometry.
+renders vt_gym.tactile.press_fields' contacts on the full sample grid with each optics model (``MODELS``); the bench
+file holds the measurements (one row) with the machine and the date, and ``optics_figure.png`` is written beside it
+(with TACTO's committed frames, docs/digit/tacto_*.png, written by docs/digit/tacto_frames.py). Times are the optics
+alone (smoothing, shading, noise), not the contact geometry.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import time
 from pathlib import Path
 from typing import Any
@@ -105,29 +104,6 @@ def measure() -> dict[str, Any]:
     return {"image": [320, 240], "models": rows}
 
 
-def markdown(data: dict[str, Any]) -> str:
-    models = data["models"]
-    first = next(iter(models.values()))
-    lines = ["| optics | " + " | ".join(f"saturated, {c}" for c in first["saturated_percent"]) + " |",
-             "|---|" + "---|" * len(first["saturated_percent"])]
-    lines += [f"| {n} | " + " | ".join(f"{v:.1f} %" for v in m["saturated_percent"].values()) + " |"
-              for n, m in models.items()]
-    lines += ["", "| optics | ridge contrast (levels) at press depth " +
-              " | ".join(first["ridge_contrast_levels"]) + " |", "|---|" + "---|" * len(first["ridge_contrast_levels"])]
-    lines += [f"| {n} | " + " | ".join(f"{v:.1f}" for v in m["ridge_contrast_levels"].values()) + " |"
-              for n, m in models.items()]
-    lines += ["", "| optics | " + " | ".join(f"ms/frame, {c}" for c in first["ms_per_frame"]) + " |",
-              "|---|" + "---|" * len(first["ms_per_frame"])]
-    lines += [f"| {n} | " + " | ".join(f"{v:.2f}" for v in m["ms_per_frame"].values()) + " |"
-              for n, m in models.items()]
-    return "\n".join(lines) + "\n"
-
-
-def docs_block(root: Path) -> str:
-    """The docs' ``digit-optics`` block, from the committed docs/digit/optics_measurements.json."""
-    return markdown(json.loads((root / "docs" / "digit" / "optics_measurements.json").read_text()))
-
-
 def figure(tacto_dir: Path) -> np.ndarray:
     """Rows: the contacts; columns: our default optics, the tacto_digit profile, TACTO (its frame turned like our
     capture). Noise-free, 320x240 each, BGR for cv2.imwrite."""
@@ -141,18 +117,3 @@ def figure(tacto_dir: Path) -> np.ndarray:
     for k, label in enumerate([c[0] for c in columns] + ["TACTO"]):
         cv2.putText(image, label, (8 + 324 * k, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 1, cv2.LINE_AA)
     return image
-
-
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, required=True, help="folder (docs/digit): JSON, Markdown and figure")
-    args = parser.parse_args(argv)
-    cv2.setNumThreads(1)
-    data = measure()
-    (args.out / "optics_measurements.json").write_text(json.dumps(data, indent=2) + "\n")
-    cv2.imwrite(str(args.out / "optics_figure.png"), figure(args.out))
-    print(markdown(data))
-
-
-if __name__ == "__main__":
-    main()
