@@ -107,11 +107,16 @@ def _finite_or_zero(v: Any) -> float:
 
 
 def write_summary_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
+    _write_csv(path, SUMMARY_FIELDS, rows, _csv_value)
+
+
+def _write_csv(path: Path, fields: Sequence[str], rows: Iterable[Mapping[str, Any]], cell: Any) -> None:
+    """``rows`` as CSV columns ``fields``, each value formatted by ``cell``."""
     with path.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=SUMMARY_FIELDS)
+        writer = csv.DictWriter(fh, fieldnames=fields)
         writer.writeheader()
         for row in rows:
-            writer.writerow({k: _csv_value(row.get(k)) for k in SUMMARY_FIELDS})
+            writer.writerow({k: cell(row.get(k)) for k in fields})
 
 
 # The per-episode table (episodes.csv): every scalar outcome of an episode, none of its wall-clock timings (they
@@ -126,11 +131,7 @@ EPISODE_FIELDS = (
 
 def write_episodes_csv(path: Path, records: Iterable[Mapping[str, Any]]) -> None:
     """One row per episode with the EPISODE_FIELDS (None and NaN as empty cells, floats in full precision)."""
-    with path.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=EPISODE_FIELDS)
-        writer.writeheader()
-        for record in records:
-            writer.writerow({k: _exact_csv_value(record.get(k)) for k in EPISODE_FIELDS})
+    _write_csv(path, EPISODE_FIELDS, records, _exact_csv_value)
 
 
 def read_episodes_csv(path: Path) -> list[dict[str, Any]]:
