@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from vt_gym.validation.params import Params, boolean, integer, number, vector, vectors
+from vt_gym.validation.params import Params, boolean, choice, integer, number, vector, vectors
 
 # Largest per-pixel noise std (grey levels): a noise bank holds +-127 levels in int8
 # (optics.NoiseBank), which is 4.2 sigma at 30, over four times the DIGIT's std 7.
@@ -62,6 +62,11 @@ class DigitConfig(Params, prefix="tactile_"):
     soft_collision_margin_m: float = number(5.0e-4, 0.0, 0.01)
     # Footprint radius of one soft-body node on the gel; 0 = automatic (0.6 x median node spacing of the mesh).
     soft_splat_radius_m: float = number(0.0, 0.0, 0.02)
+    # How a FEM soft body's pressure shows (vt_gym.tactile.depth.soft_contact): "per_point_spring" (default), a Hertz
+    # patch per contact, of which the gel takes its compliance share; "elastic_layer" (opt-in, docs/gel.md), the
+    # elastic-layer law's indentation under the body's force on this gel (vt_gym.sim.gel_law). The env sets it to its
+    # robot's gel_model="elastic_layer".
+    gel_model: str = choice("per_point_spring", ("per_point_spring", "elastic_layer"))
 
     # --- optics ---------------------------------------------------------------------------------------------
     # Three point LEDs behind the gel as on the DIGIT (TACTO config_digit.yml: red, green, blue at polar angles

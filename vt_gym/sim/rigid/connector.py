@@ -50,6 +50,10 @@ class Connector(RigidObject):
     slides along with the plug, keeping the force at the cap (kinetic friction) instead of springing the plug back.
     Removed once the plug is out past the insertion depth: unplugged; ``rearm`` creates it anew for the next episode.
     Carried (the unplug task's success) once held ``carry_distance_m`` above where it came out.
+
+    ``ridges_collide`` (set by the scene with ``gel_model="elastic_layer"`` before ``spawn``): the ridges are
+    collision geometry with the plug's friction, so the imprint, the pad force and the grip come from one surface.
+    Otherwise (the default) they are ``tactile_only_links``: seen by the DIGIT, taking no contact forces.
     """
 
     PARAMETER_NAMES = tuple(f.name for f in fields(ConnectorParams))
@@ -58,6 +62,7 @@ class Connector(RigidObject):
         super().__init__()
         self.params = build_dataclass(ConnectorParams, params, "connector")
         self.tactile_only_links: list[int] = []
+        self.ridges_collide = False
 
     def spawn(self, client: BulletClient, rng: np.random.Generator) -> None:
         p = self.params
@@ -100,9 +105,13 @@ class Connector(RigidObject):
             }
             # The ridges are the surface the gel sees (the DIGIT rays hit them) but they take no contact forces:
             # box ridges would hook into the box gel and hold the plug by interlock instead of by friction.
-            self.tactile_only_links = list(range(n))
+            self.tactile_only_links = [] if self.ridges_collide else list(range(n))
         self.body_id = client.createMultiBody(p.mass_kg, core_col, core_vis, basePosition=[x, y, centre_z], **links)
         client.changeDynamics(self.body_id, -1, lateralFriction=p.friction, spinningFriction=p.friction)
+        if self.ridges_collide:
+            for link in range(len(links.get("linkMasses", []))):
+                client.changeDynamics(self.body_id, link, lateralFriction=p.friction, spinningFriction=p.friction)
+                client.setCollisionFilterPair(self.body_id, self.support_id, link, -1, 0)
         client.setCollisionFilterPair(self.body_id, self.support_id, -1, -1, 0)
         for link in self.tactile_only_links:  # no contacts with anything (the DIGIT geometry still finds them)
             client.setCollisionFilterGroupMask(self.body_id, link, 0, 0)

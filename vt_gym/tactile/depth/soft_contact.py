@@ -14,6 +14,7 @@ import numpy as np
 import pybullet
 
 from vt_gym.sim.client import BoundClient
+from vt_gym.sim.gel_law import GEL_POISSON_RATIO, ElasticLayer
 from vt_gym.tactile.depth.discovery import BodyInfo, user_float
 from vt_gym.tactile.depth.sampling import GelSamples
 from vt_gym.tactile.depth.source import Imprint
@@ -44,6 +45,10 @@ class SoftBodySource:
         imprint's size follows the force and the fruit's stiffness, not the FEM mesh's node spacing (a 27-node
         tomato has 24 mm between surface nodes, a splat of that size is a broad faint blur that barely moves
         when the gel slides over the skin).
+
+        With ``gel_model="elastic_layer"`` the contacts' part is instead the elastic-layer law's imprint of a rigid
+        sphere of the fruit's radius under the body's whole force on this gel (``_layer_imprint``): PyBullet's
+        deformable contacts leave the pad rigid, so the law says how deep that force sinks into the gel.
         """
         samples, info, body = self._samples, self.info, self.body
         cfg, xs, ys = samples.config, samples.xs_m, samples.ys_m
@@ -76,7 +81,12 @@ class SoftBodySource:
         centres = [pts[:, :2]]
         heights = [np.minimum(pressed * info.scale, cfg.gel_thickness_m)]
         radii = [np.minimum(rs, np.sqrt(2.0 * radius * pressed))]
-        if forces.size:
+        if forces.size and cfg.gel_model == "elastic_layer":
+            centre, depth_m, contact_radius_m = self._layer_imprint(xy, forces, radius)
+            centres.append(centre)
+            heights.append(np.array([min(depth_m, cfg.gel_thickness_m)]))
+            radii.append(np.array([contact_radius_m]))
+        elif forces.size:
             a = (0.75 * forces * radius * compliance) ** (1.0 / 3.0)
             centres.append(xy)
             heights.append(np.minimum(gel_share * a * a / radius, cfg.gel_thickness_m))
@@ -102,6 +112,18 @@ class SoftBodySource:
         if not depth.any():
             return None
         return Imprint((i0, j0, depth.astype(np.float32)), (body,))
+
+    def _layer_imprint(self, xy: np.ndarray, forces: np.ndarray, radius_m: float
+                       ) -> tuple[np.ndarray, float, float]:
+        """Centre (1, 2), depth d = sqrt(F t / (pi R E*)) and radius a = sqrt(2 R d) of a sphere of the fruit's radius
+        R pressed with the body's total force F on this gel, at the force-weighted centre of its contacts; the
+        paraboloid of peak d and radius a is the sphere's cap d - r^2 / (2 R)."""
+        cfg = self._samples.config
+        layer = ElasticLayer(cfg.gel_young_modulus_pa, GEL_POISSON_RATIO, cfg.gel_thickness_m)
+        total = float(forces.sum())
+        centre = (forces @ xy / total).reshape(1, 2)
+        depth = layer.sphere_indentation_m(radius_m, total)
+        return centre, depth, layer.sphere_contact_radius_m(radius_m, depth)
 
     def _hertz_terms(self, nodes: np.ndarray) -> tuple[float, float, float]:
         """(1/E*, the gel's share of the approach, the fruit's radius) from the body's published material."""
