@@ -19,8 +19,7 @@ from vt_gym.environment.observables import make_observables
 from vt_gym.environment.randomization import Randomization
 from vt_gym.environment.task import Task
 from vt_gym.sim.contact_truth import ContactTruth
-from vt_gym.sim.gel_coupling import ELASTIC_LAYER, GelContact
-from vt_gym.sim.gel_law import GEL_POISSON_RATIO, ElasticLayer
+from vt_gym.sim.gel_law import ELASTIC_LAYER
 from vt_gym.sim.objects_base import ObjectStatus
 from vt_gym.sim.robot import WORKSPACE_HIGH_M, WORKSPACE_LOW_M
 from vt_gym.sim.scene import Scene
@@ -29,18 +28,6 @@ from vt_gym.specs.task_spec import TaskSpec, load_task
 
 WORKSPACE_LOW = np.array(WORKSPACE_LOW_M)  # the robot's (vt_gym.sim.robot), where its command is clipped
 WORKSPACE_HIGH = np.array(WORKSPACE_HIGH_M)
-# The physics' own view of each pad's overlap (gel_model="elastic_layer"): 60 x 45 px over the 24 x 18 mm gel is
-# one geometry sample per 0.4 mm pixel, the DIGIT images' sample pitch (tactile_ray_spacing_m). A choice.
-PAD_OVERLAP_PX = (60, 45)
-
-
-def gel_contact(config: Any) -> GelContact:
-    """The elastic-layer gel of a DIGIT config (modulus, thickness, sensing area) and the pads' overlap geometry,
-    built from the DIGIT's geometry layer whether the DIGIT images are on or not."""
-    from vt_gym.tactile.geometry import GelGeometry  # the DIGIT code only where it is needed
-
-    layer = ElasticLayer(config.gel_young_modulus_pa, GEL_POISSON_RATIO, config.gel_thickness_m)
-    return GelContact(layer, lambda client, body, link: GelGeometry(client, body, link, *PAD_OVERLAP_PX, config))
 
 
 def make_task(spec: TaskSpec, **options: Any) -> Task:
@@ -96,8 +83,8 @@ class TactileManipulationEnv(gym.Env):
         tactile = spec.tactile_spec  # validated at make time, whether the DIGITs are on or not
         self._tactile_enabled = tactile.enabled
         self.tactile_size = (tactile.width, tactile.height)
+        # the DIGITs follow the robot's gel model (tactile_gel_model)
         elastic = spec.robot.gel_model == ELASTIC_LAYER
-        # the DIGITs draw a fruit's imprint with the gel model the physics uses (tactile_gel_model)
         self._digit_config = dataclasses.replace(tactile.digit, gel_model=ELASTIC_LAYER) if elastic else tactile.digit
         self.observation_mode = spec.observation.mode
         self.observables = make_observables(spec.observation, tactile.enabled, tactile.width, tactile.height)
@@ -105,8 +92,7 @@ class TactileManipulationEnv(gym.Env):
         self.observation_space = spaces.Dict(self._observation_spaces())
         # The arm's visual meshes are most of the robot's load time: only a world that is drawn loads them (render, or
         # the bunch's camera, where the parked arm is out of view but kept so its images stay as they were).
-        self.scene = Scene(spec.physics, spec.robot, robot_visuals=render_mode is not None or spec.pipeline is not None,
-                           gel_contact=gel_contact(self._digit_config) if elastic else None)
+        self.scene = Scene(spec.physics, spec.robot, robot_visuals=render_mode is not None or spec.pipeline is not None)
         self._closed = False
         self._loaded = False
         self.sensors: list = []
@@ -166,9 +152,10 @@ class TactileManipulationEnv(gym.Env):
             return self.sensors
         from vt_gym.tactile import DigitSensor  # the DIGIT code only where the DIGITs are on
 
+        # each gel feels the contact forces of its pad link (used by tactile_gel_model="elastic_layer" only)
         return [DigitSensor.from_config(self.scene.client, robot, link, config=self._digit_config, width=w, height=h,
-                                        seed=seed)
-                for link, seed in zip(self.scene.gel_links(), seeds)]
+                                        seed=seed, contact_link=pad)
+                for link, pad, seed in zip(self.scene.gel_links(), self.scene.pad_links(), seeds)]
 
     def step(self, action):
         self._check_open()

@@ -17,6 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# The gel models a DIGIT and the robot can follow (RobotParams.gel_model, DigitConfig.gel_model): Bullet's spring per
+# contact point with the geometric overlap rendered (the default), or this module's elastic layer (docs/gel.md).
+PER_POINT_SPRING = "per_point_spring"
+ELASTIC_LAYER = "elastic_layer"
+GEL_MODELS = (PER_POINT_SPRING, ELASTIC_LAYER)
 # Poisson's ratio of the DIGIT silicone: elastomers are nearly incompressible (source: Johnson 1985 Sec. 5.9 and
 # any silicone datasheet, nu ~ 0.49-0.5); the same value the FEM imprint used for the gel before this model.
 GEL_POISSON_RATIO = 0.5

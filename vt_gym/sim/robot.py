@@ -26,6 +26,7 @@ import pybullet
 from vt_gym.sim.arm import ARM_JOINTS, REST_POSE, KinematicArm
 from vt_gym.sim.client import BulletClient, bound
 from vt_gym.sim.contact_truth import NO_PATCH, GelPatch
+from vt_gym.sim.gel_law import GEL_MODELS, PER_POINT_SPRING
 from vt_gym.sim.gravity import LinkForces, weighted_links
 from vt_gym.sim.impedance import CartesianImpedance
 from vt_gym.sim.kinematics import rotation_error
@@ -80,12 +81,11 @@ class RobotParams(Params):
         The damping of both is critical, D = 2 sqrt(K m) (libfranka's cartesian_impedance_control example); the
         values keep the explicit spring-damper stable at the physics step (vt_gym.sim.impedance).
     base_position_m: where the arm stands (world, m); the task objects sit around the origin.
-    gel_model: how the gel pads give under load. "per_point_spring" (the default): Bullet's spring of
-        ``gel_contact_stiffness_n_m`` at every contact point, as above. "elastic_layer" (opt-in, docs/gel.md): once
-        per control step each pad's per-point stiffness is set so that the pad's force is the elastic-layer law
-        (vt_gym.sim.gel_law) of its geometric overlap, the overlap the DIGIT renders (vt_gym.sim.gel_coupling);
-        ``gel_contact_stiffness_n_m`` is then only the stiffness a new contact starts from, and the damping follows
-        from a damping ratio (``gel_contact_damping_n_s_m`` is not used).
+    gel_model: which gel model the DIGIT images follow (docs/gel.md). "per_point_spring" (the default): the pads give
+        through Bullet's spring of ``gel_contact_stiffness_n_m`` per contact point and the DIGIT renders the
+        geometric overlap. "elastic_layer" (opt-in): the same physics, except that the rough connector's ridges
+        collide (vt_gym.sim.rigid.connector), and the DIGIT renders the indentation that the elastic-layer law
+        (vt_gym.sim.gel_law) turns into the physics' pad force (vt_gym.tactile.depth.law_imprint).
 
     Ranges: stiffness, damping and friction are non-negative (a stiffness of zero grips nothing); the force and speed
     limits stop at the Franka's own (datasheet: 140 N maximum grasping force, 0.05 m/s hand, 1.7 m/s Cartesian) with
@@ -102,7 +102,7 @@ class RobotParams(Params):
     base_position_m: tuple[float, float, float] = vector((-0.55, 0.0, 0.0), 3, -1.5, 1.5)
     cartesian_stiffness_n_m: float = number(3000.0, 0.0, 1e4, low_open=True)
     rotational_stiffness_nm_rad: float = number(300.0, 0.0, 1e3, low_open=True)
-    gel_model: str = choice("per_point_spring", ("per_point_spring", "elastic_layer"))
+    gel_model: str = choice(PER_POINT_SPRING, GEL_MODELS)
 
 
 @dataclass(frozen=True)
@@ -186,7 +186,6 @@ class PandaDigit:
         self._base_inertial = client.getDynamicsInfo(self.body_id, -1)[3:5]
         # 0.7 x critical damping of the finger's moving mass on the drive stiffness: settles without ringing.
         moving_mass = sum(client.getDynamicsInfo(self.body_id, j)[0] for j in self.finger_joints) / 2
-        self.finger_mass_kg = moving_mass  # one finger's moving mass (its housing link)
         self._drive_damping = 1.4 * float(np.sqrt(params.finger_drive_stiffness_n_m * moving_mass))
         self._finger_of_link = {
             link: i for i, pair in enumerate(zip(self.pad_links, self.housing_links)) for link in pair

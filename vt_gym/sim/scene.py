@@ -15,7 +15,7 @@ import numpy as np
 from vt_gym.sim.camera import DepthCamera
 from vt_gym.sim.client import PhysicsConfig, bound, build_world, make_client
 from vt_gym.sim.contact_truth import GelPatch
-from vt_gym.sim.gel_coupling import CONTACT_SLOP_M, ELASTIC_LAYER, GelContact, PadSprings
+from vt_gym.sim.gel_law import ELASTIC_LAYER
 from vt_gym.sim.gravity import LinkForces, object_weights
 from vt_gym.sim.objects_base import GripState, ObjectStatus, SceneObject
 from vt_gym.sim.robot import PandaDigit, RobotParams, RobotReading
@@ -34,25 +34,13 @@ class Scene:
     object's events, then every hook added with ``add_substep_hook`` (called with the grip and the substep's dt).
     Before the substeps, the arm's IK follows the commanded pose (``robot.command_arm``); each substep
     ``robot.actuate`` applies the gripper drive, the hand's Cartesian impedance and its weight compensation.
-    With ``gel_model="elastic_layer"`` the pads' contact springs are set from the gel law first (``PadSprings``).
     """
 
-    def __init__(self, physics: PhysicsConfig, robot_params: RobotParams, *, robot_visuals: bool = True,
-                 gel_contact: GelContact | None = None) -> None:
-        """``robot_visuals``: whether anything will draw the world (``render``, a camera); see ``PandaDigit``.
-        ``gel_contact``: the gel law and the pads' overlap geometry, needed (and only used) with
-        ``robot_params.gel_model == "elastic_layer"`` (the env builds it from the DIGIT's geometry layer)."""
-        if robot_params.gel_model == ELASTIC_LAYER and gel_contact is None:
-            raise ValueError('gel_model="elastic_layer" needs the pads\' overlap geometry: pass gel_contact '
-                             "(vt_gym.sim.gel_coupling.GelContact; the env builds it)")
+    def __init__(self, physics: PhysicsConfig, robot_params: RobotParams, *, robot_visuals: bool = True) -> None:
+        """``robot_visuals``: whether anything will draw the world (``render``, a camera); see ``PandaDigit``."""
         self.physics = physics
         self.robot_params = robot_params
         self.robot_visuals = robot_visuals
-        # PyBullet's deformable contacts ignore a rigid link's contactStiffness: in a FEM world the pads stay rigid
-        # and the gel law acts in the DIGIT image only (vt_gym.tactile.depth.soft_contact)
-        elastic = robot_params.gel_model == ELASTIC_LAYER and not physics.deformable
-        self.gel_contact = gel_contact if elastic else None
-        self.pad_springs: PadSprings | None = None
         self.client = make_client(physics)
         self._step_simulation = bound(self.client, "stepSimulation")
         self._base_pose = bound(self.client, "getBasePositionAndOrientation")
@@ -83,8 +71,6 @@ class Scene:
         """
         self._hooks = []
         self.unstable_cause = ""
-        if self.pad_springs is not None:
-            self.pad_springs.restart(same_bodies=self._settled_state is not None and same_object)
         if not same_object and self._settled_state is not None:
             self.client.removeState(self._settled_state)
             self._settled_state = None
@@ -101,17 +87,8 @@ class Scene:
         """Plane, object, 0.25 s of settling, then the robot (a URDF load of 25-75 ms, without or with its visual
         meshes); the settled world saved if the object is restorable."""
         build_world(self.client, self.physics)
-        if self.gel_contact is not None:
-            self.client.setPhysicsEngineParameter(contactSlop=CONTACT_SLOP_M)
         self._spawn(obj, rng)
-        self.robot = robot = PandaDigit(self.client, self.robot_params, self.physics.time_step_s,
-                                        visuals=self.robot_visuals)
-        if self.gel_contact is not None:
-            make = self.gel_contact.make_overlap
-            self.pad_springs = PadSprings(
-                self.client, robot.body_id, robot.pad_links,
-                [make(self.client, robot.body_id, link) for link in robot.gel_links], self.gel_contact.layer,
-                self.robot_params.gel_contact_stiffness_n_m, robot.finger_mass_kg)
+        self.robot = PandaDigit(self.client, self.robot_params, self.physics.time_step_s, visuals=self.robot_visuals)
         self._weights = self._weights_as_forces()
         if obj.restorable and snapshot:
             self._settled_state = self._save_state()
@@ -141,7 +118,7 @@ class Scene:
 
     def _spawn(self, obj: SceneObject, rng: np.random.Generator) -> None:
         self.object = obj
-        if self.gel_contact is not None and hasattr(obj, "ridges_collide"):
+        if self.robot_params.gel_model == ELASTIC_LAYER and hasattr(obj, "ridges_collide"):
             obj.ridges_collide = True  # one surface for image, force and grip (vt_gym.sim.rigid.connector)
         obj.spawn(self.client, rng)
         self._settle()
@@ -180,8 +157,6 @@ class Scene:
         """One control step: ``physics.substeps`` physics steps with the gripper drive and the object's events."""
         robot, obj, weights, hooks = self.robot, self.object, self._weights, self._hooks
         robot.command_arm()
-        if self.pad_springs is not None:
-            self.pad_springs.update()
         dt = self.physics.time_step_s
         step_simulation = self._step_simulation
         for _ in range(self.physics.substeps):
@@ -252,6 +227,10 @@ class Scene:
 
     def gel_links(self) -> Sequence[int]:
         return self.robot.gel_links
+
+    def pad_links(self) -> Sequence[int]:
+        """The links behind the gels [left, right] that take their contact forces."""
+        return self.robot.pad_links
 
     def depth_camera(self, eye_m: Sequence[float], look_at_m: Sequence[float], **intrinsics: float) -> DepthCamera:
         """An RGB-D camera in this world (the grasp pipeline's; ``intrinsics`` as ``DepthCamera``'s keywords)."""

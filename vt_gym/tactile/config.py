@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from vt_gym.sim.gel_law import GEL_MODELS, PER_POINT_SPRING
 from vt_gym.validation.params import Params, boolean, choice, integer, number, vector, vectors
 
 # Largest per-pixel noise std (grey levels): a noise bank holds +-127 levels in int8
@@ -62,11 +63,12 @@ class DigitConfig(Params, prefix="tactile_"):
     soft_collision_margin_m: float = number(5.0e-4, 0.0, 0.01)
     # Footprint radius of one soft-body node on the gel; 0 = automatic (0.6 x median node spacing of the mesh).
     soft_splat_radius_m: float = number(0.0, 0.0, 0.02)
-    # How a FEM soft body's pressure shows (vt_gym.tactile.depth.soft_contact): "per_point_spring" (default), a Hertz
-    # patch per contact, of which the gel takes its compliance share; "elastic_layer" (opt-in, docs/gel.md), the
-    # elastic-layer law's indentation under the body's force on this gel (vt_gym.sim.gel_law). The env sets it to its
-    # robot's gel_model="elastic_layer".
-    gel_model: str = choice("per_point_spring", ("per_point_spring", "elastic_layer"))
+    # Which gel model the image follows (docs/gel.md): "per_point_spring" (default), the geometric overlap of rigid
+    # bodies and a Hertz patch per FEM contact, of which the gel takes its compliance share; "elastic_layer"
+    # (opt-in), the elastic-layer law (vt_gym.sim.gel_law) under the physics' force on this gel's pad: a rigid body's
+    # overlap lowered until it integrates to that force (vt_gym.tactile.depth.law_imprint), a FEM body a sphere of its
+    # radius under its force (vt_gym.tactile.depth.soft_contact). The env sets it from its robot's gel_model.
+    gel_model: str = choice(PER_POINT_SPRING, GEL_MODELS)
 
     # --- optics ---------------------------------------------------------------------------------------------
     # Three point LEDs behind the gel as on the DIGIT (TACTO config_digit.yml: red, green, blue at polar angles

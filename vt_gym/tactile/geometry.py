@@ -12,6 +12,10 @@ the depth source that fits what it is made of:
   height field per rigid body (``depth.ray_sources.RayFieldSource``) or cast every frame (``MeshRaySource``);
 * FEM soft bodies: node splats plus Hertz contacts (``depth.soft_contact.SoftBodySource``).
 
+With ``config.gel_model == "elastic_layer"`` a rigid body's overlap only gives the imprint's shape: its depth is
+lowered until the elastic-layer law integrates it to the body's normal force on this gel's pad link
+(``depth.law_imprint``; docs/gel.md).
+
 The optics then smooth the patch (gel elasticity) and upsample it to image pixels.
 """
 
@@ -23,9 +27,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from vt_gym.sim.client import BoundClient, BulletClient
+from vt_gym.sim.gel_law import ELASTIC_LAYER, GEL_POISSON_RATIO, ElasticLayer
 from vt_gym.tactile.config import DigitConfig, ImageGrid
 from vt_gym.tactile.depth.discovery import BodyCatalog, BodyInfo, ProbeBox
 from vt_gym.tactile.depth.frames import rotation
+from vt_gym.tactile.depth.law_imprint import LawImprints, PadForces
 from vt_gym.tactile.depth.ray_sources import MeshRaySource, RayFieldSource
 from vt_gym.tactile.depth.rays import RayCaster, RayExclusions
 from vt_gym.tactile.depth.reuse import PartCache
@@ -46,9 +52,16 @@ class ContactPatch:
 
 
 class GelGeometry:
-    """Indentation of the gel of link ``link`` of ``body`` (gel frame = that link's frame, see the module doc)."""
+    """Indentation of the gel of link ``link`` of ``body`` (gel frame = that link's frame, see the module doc).
 
-    def __init__(self, client: BulletClient, body: int, link: int, width: int, height: int, config: DigitConfig):
+    ``contact_link``: the link of ``body`` whose contact forces are the gel's (the robot's pad link, behind a gel
+    frame that has no collision shape of its own). Used only with ``config.gel_model == "elastic_layer"``; without it
+    the gel frame's link is the pad, which must then have a collision shape (else a ValueError: its force would be
+    zero and no imprint would ever show).
+    """
+
+    def __init__(self, client: BulletClient, body: int, link: int, width: int, height: int, config: DigitConfig,
+                 *, contact_link: int | None = None):
         self.client = client
         self._pb = BoundClient(client)  # the hot loop's PyBullet calls, bound once
         self.body = int(body)
@@ -71,6 +84,14 @@ class GelGeometry:
         self._cache = PartCache()
         self._fields = self._cache.fields  # the stored height fields (one per rigid body), see height_field.py
         self._rays = RayCaster(self._pb, self.body, samples)
+        self.law: LawImprints | None = None
+        if cfg.gel_model == ELASTIC_LAYER:
+            pad = self.link if contact_link is None else int(contact_link)
+            if contact_link is None and not self._pb.getCollisionShapeData(self.body, pad):
+                raise ValueError(f'gel_model="elastic_layer" reads the gel\'s force from its pad link, and link {pad} '
+                                 f"of body {self.body} has no collision shape: pass contact_link (the pad link)")
+            layer = ElasticLayer(cfg.gel_young_modulus_pa, GEL_POISSON_RATIO, cfg.gel_thickness_m)
+            self.law = LawImprints(PadForces(self._pb, self.body, pad), layer, self.pitch_x_m * self.pitch_y_m)
 
     @property
     def rays_last_frame(self) -> int:
@@ -99,6 +120,8 @@ class GelGeometry:
     def compute(self) -> ContactPatch | None:
         """Indentation patch of everything touching the gel now, or None when nothing indents it."""
         self._rays.count = 0
+        law = self.law
+        forces = law.read_forces() if law is not None else {}
         origin, rot = self.pose()
         o, r = origin.tolist(), rot.tolist()
         if not all(map(math.isfinite, [*o, *r[0], *r[1], *r[2]])):
@@ -108,11 +131,31 @@ class GelGeometry:
             return None
         parts: list[Part] = []
         bodies: list[int] = []
+        rigid: dict[tuple[int, ...], list[Part]] = {}  # elastic layer: the rigid bodies' overlaps, solved below
+        rigid_sources: dict[tuple[int, ...], list[DepthSource]] = {}
         for source in self._sources(hits):
             imprint = source.imprint(origin, rot)
-            if imprint is not None:
-                parts.append(imprint.part)
-                bodies.extend(b for b in imprint.bodies if b not in bodies)
+            if imprint is None:
+                continue
+            if law is not None and not isinstance(source, SoftBodySource):
+                rigid.setdefault(imprint.bodies, []).append(imprint.part)
+                rigid_sources.setdefault(imprint.bodies, []).append(source)
+                continue
+            parts.append(imprint.part)
+            bodies.extend(b for b in imprint.bodies if b not in bodies)
+        if rigid:
+            assert law is not None
+            normal = rot[:, 2]
+
+            def remeasure(group: tuple[int, ...], shift_m: float) -> list[Part]:
+                """The group's overlap with the gel plane moved out by ``shift_m`` (the gel's x, y grid unchanged)."""
+                moved = origin + normal * shift_m
+                found = (source.imprint(moved, rot) for source in rigid_sources[group])
+                return [imprint.part for imprint in found if imprint is not None]
+
+            law_parts, law_bodies = law.apply(forces, rigid, remeasure)
+            parts.extend(law_parts)
+            bodies.extend(b for b in law_bodies if b not in bodies)
         if not parts:
             return None
         return self._merge(parts, tuple(bodies))

@@ -100,7 +100,9 @@ class DigitSensor:
     Gel frame: origin at the centre of the gel surface, +z its outward normal; image columns run along +x, rows
     along +y (the camera looks along +z from inside the sensor). ``config`` keys are the fields of
     :class:`DigitConfig`; :meth:`from_config` takes a DigitConfig already built (the env's, validated at make time).
-    The noise comes only from the sensor's own generator (``seed`` or :meth:`reseed`).
+    The noise comes only from the sensor's own generator (``seed`` or :meth:`reseed`). ``contact_link``: the link
+    whose contact forces the gel feels, with ``gel_model="elastic_layer"`` only (see ``GelGeometry``; the env passes
+    the robot's pad links).
     """
 
     def __init__(
@@ -112,10 +114,11 @@ class DigitSensor:
         width: int = 320,
         height: int = 240,
         seed: int | np.random.Generator | None = None,
+        contact_link: int | None = None,
         **config: Any,
     ):
         _check_size(width, height)
-        self._build(client, body, link, width, height, seed, DigitConfig.create(**config))
+        self._build(client, body, link, width, height, seed, DigitConfig.create(**config), contact_link)
 
     @classmethod
     def from_config(
@@ -128,6 +131,7 @@ class DigitSensor:
         width: int = 320,
         height: int = 240,
         seed: int | np.random.Generator | None = None,
+        contact_link: int | None = None,
     ) -> DigitSensor:
         """The same sensor as ``DigitSensor(client, body, link, ..., **fields of config)``, from a ready DigitConfig
         (nothing converted or validated twice)."""
@@ -135,11 +139,11 @@ class DigitSensor:
             raise TypeError(f"config must be a DigitConfig, got {type(config).__name__}")
         _check_size(width, height)
         sensor = cls.__new__(cls)
-        sensor._build(client, body, link, width, height, seed, config)
+        sensor._build(client, body, link, width, height, seed, config, contact_link)
         return sensor
 
     def _build(self, client: BulletClient, body: int, link: int, width: int, height: int,
-               seed: int | np.random.Generator | None, config: DigitConfig) -> None:
+               seed: int | np.random.Generator | None, config: DigitConfig, contact_link: int | None) -> None:
         self.config = config
         _set_opencv_threads()
         self.client = client
@@ -147,7 +151,8 @@ class DigitSensor:
         self.link = int(link)
         self.width = int(width)
         self.height = int(height)
-        self.geometry = GelGeometry(client, self.body, self.link, self.width, self.height, self.config)
+        self.geometry = GelGeometry(client, self.body, self.link, self.width, self.height, self.config,
+                                    contact_link=contact_link)
         key = (self.width, self.height, self.config)
         optics = _OPTICS_CACHE.get(key)
         if optics is None:
