@@ -102,6 +102,23 @@ def test_a_shallow_overlap_is_measured_again_deeper_and_lowered(force_n):
     assert radius == pytest.approx(layer.sphere_contact_radius_m(RADIUS_M, d_law), rel=0.05)
 
 
+def test_force_without_overlap_is_found_by_moving_the_gel_plane_out():
+    """Bullet's contact starts 0.1 mm before a convex hull's surface (its collision margin): the body is measured
+    with the gel plane moved out until it carries the force, so a force never goes without an imprint."""
+    layer, force_n, gap_m = ElasticLayer(), 0.5, 1.0e-4
+    d_law = layer.sphere_indentation_m(RADIUS_M, force_n)
+    extent = 2.0 * layer.sphere_contact_radius_m(RADIUS_M, d_law)
+    imprints = LawImprints(PadForces(None, 0, 0), layer, CELL_M2)  # type: ignore[arg-type]  # forces given below
+
+    def remeasure(group, shift_m):
+        return [(0, 0, _sphere_overlap(shift_m - gap_m, extent))] if shift_m > gap_m else []
+
+    parts, bodies = imprints.apply({7: force_n}, {(7,): []}, remeasure)
+    assert bodies == [7] and imprints.unimprinted_force_n == 0.0
+    assert layer.force_n(parts[0][2], CELL_M2) == pytest.approx(force_n, rel=1e-5)
+    assert parts[0][2].max() == pytest.approx(d_law, rel=0.05)
+
+
 def test_no_imprint_without_force():
     layer = ElasticLayer()
     assert not overlap_force_offset(_sphere_overlap(1.0e-4), 0.0, layer, CELL_M2).indentation_m.any()
@@ -226,3 +243,18 @@ def test_a_gel_frame_without_collision_shape_needs_its_pad_link():
     assert DigitSensor(client, finger, 0, gel_model=ELASTIC_LAYER).geometry.law is not None  # the pad itself
     assert DigitSensor(client, finger, 1).geometry.law is None  # the default path reads no force
     client.disconnect()
+
+
+def test_the_default_gel_reads_no_force_and_renders_as_before():
+    """gel_model="per_point_spring" (the default): a contact_link changes nothing, the frame is the overlap's."""
+    from vt_gym.sim.press_scene import press_scene
+
+    client, gel, sphere = press_scene("sphere", RADIUS_M)
+    client.resetBasePositionAndOrientation(sphere, [0.001, 0.0, RADIUS_M - 4.0e-4], [0, 0, 0, 1])
+    plain, with_link = (DigitSensor(client, gel, -1, seed=3, **kw) for kw in ({}, {"contact_link": -1}))
+    frames = [s.render() for s in (plain, with_link)]
+    patch = plain.geometry.compute()
+    client.disconnect()
+    assert plain.geometry.law is None and with_link.geometry.law is None
+    assert np.array_equal(frames[0].rgb, frames[1].rgb) and np.array_equal(frames[0].depth, frames[1].depth)
+    assert patch.depth.max() == pytest.approx(4.0e-4, rel=0.02)  # the geometric overlap, no force read

@@ -133,7 +133,8 @@ class GelGeometry:
         bodies: list[int] = []
         rigid: dict[tuple[int, ...], list[Part]] = {}  # elastic layer: the rigid bodies' overlaps, solved below
         rigid_sources: dict[tuple[int, ...], list[DepthSource]] = {}
-        for source in self._sources(hits):
+        sources = self._sources(hits)
+        for source in sources:
             imprint = source.imprint(origin, rot)
             if imprint is None:
                 continue
@@ -143,6 +144,8 @@ class GelGeometry:
                 continue
             parts.append(imprint.part)
             bodies.extend(b for b in imprint.bodies if b not in bodies)
+        if law is not None:
+            self._add_forced_without_overlap(forces, sources, rigid, rigid_sources)
         if rigid:
             assert law is not None
             normal = rot[:, 2]
@@ -159,6 +162,20 @@ class GelGeometry:
         if not parts:
             return None
         return self._merge(parts, tuple(bodies))
+
+    @staticmethod
+    def _add_forced_without_overlap(forces: dict[int, float], sources: list[DepthSource],
+                                    rigid: dict[tuple[int, ...], list[Part]],
+                                    rigid_sources: dict[tuple[int, ...], list[DepthSource]]) -> None:
+        """Bodies with a pad force and no overlap join ``rigid`` with no parts and their own (single-body) sources,
+        so that the law's imprint can measure them with the gel plane moved out (depth.law_imprint)."""
+        imprinted = {b for group in rigid for b in group}
+        for body, force in forces.items():
+            if force > 0.0 and body not in imprinted:
+                own = [s for s in sources if getattr(s, "body", None) == body and not isinstance(s, SoftBodySource)]
+                if own:
+                    rigid[(body,)] = []
+                    rigid_sources[(body,)] = own
 
     def _sources(self, hits: list[tuple[int, int]]) -> list[DepthSource]:
         """The depth sources of the links the broadphase found, in measuring order.

@@ -15,11 +15,14 @@ normal by a shift s (the body as if sunk s deeper; ``remeasure``), s grown until
 offset is solved on it: d = max(0, h_s - c), the body's surface lowered to where the law puts it (for a sphere the
 law's contact radius, which a scaled overlap would not have). Only if no shift up to the gel thickness carries F
 (a force the layer cannot take) is the overlap scaled instead, d = h F / force(h), clipped to the gel thickness.
-A body with F = 0 leaves no imprint.
+A body with F > 0 whose surface does not reach the gel at all (a convex hull's collision margin makes Bullet's
+contact start 0.1 mm before the surface, vt_gym.sim.rigid.base.HULL_MARGIN_M) is measured with shifts the same way,
+from MIN_SHIFT_M up to the gel thickness. A body with F = 0 leaves no imprint.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -111,7 +114,10 @@ MIN_SHIFT_M = 1.0e-6
 
 
 class LawImprints:
-    """Each rigid body's parts replaced by the law's imprint under its pad force (see the module doc)."""
+    """Each rigid body's parts replaced by the law's imprint under its pad force (see the module doc).
+
+    ``apply``'s groups may hold a group with no parts: a body with force whose surface does not reach the gel.
+    """
 
     def __init__(self, forces: PadForces, layer: ElasticLayer, cell_area_m2: float) -> None:
         self.forces, self.layer, self.cell_area_m2 = forces, layer, float(cell_area_m2)
@@ -133,16 +139,22 @@ class LawImprints:
         a group again with the gel plane moved out (None: a too shallow overlap is scaled)."""
         parts: list[Part] = []
         bodies: list[int] = []
+        self.pad_force_n = self.unimprinted_force_n = sum(forces.values())
+        self.solutions = {}
         for group, group_parts in groups.items():
             force = sum(forces.get(b, 0.0) for b in group)
             if not force > 0.0:
                 continue  # no imprint without force
-            i0, j0, overlap = merge_parts(group_parts)
-            if not overlap.any():
-                continue
-            solution = overlap_force_offset(overlap, force, self.layer, self.cell_area_m2)
+            if group_parts:
+                i0, j0, overlap = merge_parts(group_parts)
+                solution = overlap_force_offset(overlap, force, self.layer, self.cell_area_m2)
+            else:  # force where the body's surface does not reach the gel: only a shifted measurement can show it
+                i0, j0, overlap = 0, 0, np.zeros((0, 0), np.float32)
+                solution = LawSolution(overlap, 0.0, math.inf)
             if solution.scaled and remeasure is not None:
                 i0, j0, overlap, solution = self._shifted(group, force, overlap, solution, remeasure, (i0, j0))
+            if not solution.indentation_m.any():
+                continue
             self.solutions[group] = solution
             self.unimprinted_force_n -= force
             parts.append((i0, j0, solution.indentation_m.astype(np.float32)))
@@ -154,8 +166,12 @@ class LawImprints:
                  remeasure: Remeasure, corner: tuple[int, int]) -> tuple[int, int, np.ndarray, LawSolution]:
         """The group measured with the gel plane moved out until its overlap carries ``force``, then lowered."""
         thickness = self.layer.thickness_m
-        shift = max(float(scaled.indentation_m.max()) - float(overlap.max()), MIN_SHIFT_M)
-        for _ in range(SHIFT_TRIES):
+        tries = SHIFT_TRIES
+        if overlap.any():
+            shift = max(float(scaled.indentation_m.max()) - float(overlap.max()), MIN_SHIFT_M)
+        else:  # no overlap to start from: from MIN_SHIFT_M up to the thickness
+            shift, tries = MIN_SHIFT_M, 1 + math.ceil(math.log(thickness / MIN_SHIFT_M, SHIFT_GROWTH))
+        for _ in range(tries):
             shift = min(shift, thickness)
             parts = remeasure(group, shift)
             if parts:
