@@ -258,3 +258,38 @@ def test_the_default_gel_reads_no_force_and_renders_as_before():
     assert plain.geometry.law is None and with_link.geometry.law is None
     assert np.array_equal(frames[0].rgb, frames[1].rgb) and np.array_equal(frames[0].depth, frames[1].depth)
     assert patch.depth.max() == pytest.approx(4.0e-4, rel=0.02)  # the geometric overlap, no force read
+
+
+@pytest.mark.episode
+def test_the_robot_closing_on_the_plug_shows_what_each_finger_feels():
+    """gel_model="elastic_layer" in the env: closing on the smooth connector, each DIGIT's imprint appears at the
+    step its pad force does and integrates by the law to that pad's force, and the two fingers' indentation per
+    newton agree within 10 % (issue 25's target; the plug's two faces overlap the two gels over different areas)."""
+    import gymnasium as gym
+
+    env = gym.make("vt_gym/UnplugSmoothConnector-v0", gel_model="elastic_layer")
+    env.reset(seed=0)
+    sensors = env.unwrapped.sensors
+    layer = ElasticLayer()
+    cell = sensors[0].geometry.pitch_x_m * sensors[0].geometry.pitch_y_m
+    first_force: list[int | None] = [None, None]
+    first_imprint: list[int | None] = [None, None]
+    peaks = None
+    for step in range(600):
+        env.step(np.array([0.0, 0.0, 0.0, -0.1], dtype=np.float32))
+        for i, sensor in enumerate(sensors):
+            law = sensor.geometry.law
+            if first_force[i] is None and law.pad_force_n > 0.0:
+                first_force[i] = step
+            if first_imprint[i] is None and sensor.last_frame.contact:
+                first_imprint[i] = step
+        forces = [s.geometry.law.pad_force_n for s in sensors]
+        if min(forces) >= 2.0:
+            peaks = [float(s.geometry.compute().depth.max()) for s in sensors]
+            volumes = [layer.force_n(s.geometry.compute().depth, cell) for s in sensors]
+            break
+    env.close()
+    assert first_force[0] is not None and first_force == first_imprint
+    assert peaks is not None
+    assert volumes == pytest.approx(forces, rel=1e-3)
+    assert peaks[0] / forces[0] == pytest.approx(peaks[1] / forces[1], rel=0.1)
