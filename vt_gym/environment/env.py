@@ -19,6 +19,7 @@ from vt_gym.environment.observables import make_observables
 from vt_gym.environment.randomization import Randomization
 from vt_gym.environment.task import Task
 from vt_gym.sim.contact_truth import ContactTruth
+from vt_gym.sim.gel_law import ELASTIC_LAYER, PER_POINT_SPRING
 from vt_gym.sim.objects_base import ObjectStatus
 from vt_gym.sim.robot import WORKSPACE_HIGH_M, WORKSPACE_LOW_M
 from vt_gym.sim.scene import Scene
@@ -82,7 +83,13 @@ class TactileManipulationEnv(gym.Env):
         tactile = spec.tactile_spec  # validated at make time, whether the DIGITs are on or not
         self._tactile_enabled = tactile.enabled
         self.tactile_size = (tactile.width, tactile.height)
-        self._digit_config = tactile.digit
+        # One gel: the DIGITs follow the robot's gel model; a tactile_gel_model of its own would split them again.
+        elastic = spec.robot.gel_model == ELASTIC_LAYER
+        if tactile.digit.gel_model not in (spec.robot.gel_model, PER_POINT_SPRING):
+            raise ValueError(f"tactile_gel_model follows gel_model (the pads and the DIGITs share one gel): pass "
+                             f"gel_model={tactile.digit.gel_model!r} instead, got tactile_gel_model="
+                             f"{tactile.digit.gel_model!r} with gel_model={spec.robot.gel_model!r}")
+        self._digit_config = dataclasses.replace(tactile.digit, gel_model=ELASTIC_LAYER) if elastic else tactile.digit
         self.observation_mode = spec.observation.mode
         self.observables = make_observables(spec.observation, tactile.enabled, tactile.width, tactile.height)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
@@ -154,9 +161,10 @@ class TactileManipulationEnv(gym.Env):
             return self.sensors
         from vt_gym.tactile import DigitSensor  # the DIGIT code only where the DIGITs are on
 
+        # each gel feels the contact forces of its pad link (used by tactile_gel_model="elastic_layer" only)
         return [DigitSensor.from_config(self.scene.client, robot, link, config=config, width=w, height=h,
-                                        seed=seed)
-                for link, seed in zip(self.scene.gel_links(), seeds)]
+                                        seed=seed, contact_link=pad)
+                for link, pad, seed in zip(self.scene.gel_links(), self.scene.pad_links(), seeds)]
 
     def step(self, action):
         self._check_open()

@@ -26,11 +26,12 @@ import pybullet
 from vt_gym.sim.arm import ARM_JOINTS, REST_POSE, KinematicArm
 from vt_gym.sim.client import BulletClient, bound
 from vt_gym.sim.contact_truth import NO_PATCH, GelPatch
+from vt_gym.sim.gel_law import GEL_MODELS, PER_POINT_SPRING
 from vt_gym.sim.gravity import LinkForces, weighted_links
 from vt_gym.sim.impedance import CartesianImpedance
 from vt_gym.sim.kinematics import rotation_error
 from vt_gym.sim.panda_urdf import FINGER_JOINTS, HAND_ROTATIONAL_INERTIA_KG_M2, TCP_OFFSET_M, assembled_urdf
-from vt_gym.validation.params import Params, number, vector
+from vt_gym.validation.params import Params, choice, number, vector
 
 __all__ = ["ARM_JOINTS", "DOWNWARD_ORIENTATION", "FINGER_JOINTS", "MAX_WIDTH_M", "PandaDigit", "REST_POSE",
            "RobotParams", "RobotReading", "WORKSPACE_HIGH_M", "WORKSPACE_LOW_M"]
@@ -80,6 +81,11 @@ class RobotParams(Params):
         The damping of both is critical, D = 2 sqrt(K m) (libfranka's cartesian_impedance_control example); the
         values keep the explicit spring-damper stable at the physics step (vt_gym.sim.impedance).
     base_position_m: where the arm stands (world, m); the task objects sit around the origin.
+    gel_model: which gel model the DIGIT images follow (docs/gel.md). "per_point_spring" (the default): the pads give
+        through Bullet's spring of ``gel_contact_stiffness_n_m`` per contact point and the DIGIT renders the
+        geometric overlap. "elastic_layer" (opt-in): the same physics, except that the rough connector's ridges
+        collide (vt_gym.sim.rigid.connector), and the DIGIT renders the indentation that the elastic-layer law
+        (vt_gym.sim.gel_law) turns into the physics' pad force (vt_gym.tactile.depth.law_imprint).
 
     Ranges: stiffness, damping and friction are non-negative (a stiffness of zero grips nothing); the force and speed
     limits stop at the Franka's own (datasheet: 140 N maximum grasping force, 0.05 m/s hand, 1.7 m/s Cartesian) with
@@ -96,6 +102,7 @@ class RobotParams(Params):
     base_position_m: tuple[float, float, float] = vector((-0.55, 0.0, 0.0), 3, -1.5, 1.5)
     cartesian_stiffness_n_m: float = number(3000.0, 0.0, 1e4, low_open=True)
     rotational_stiffness_nm_rad: float = number(300.0, 0.0, 1e3, low_open=True)
+    gel_model: str = choice(PER_POINT_SPRING, GEL_MODELS)
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ import numpy as np
 from vt_gym.sim.camera import DepthCamera
 from vt_gym.sim.client import PhysicsConfig, bound, build_world, make_client
 from vt_gym.sim.contact_truth import GelPatch
+from vt_gym.sim.gel_law import ELASTIC_LAYER
 from vt_gym.sim.gravity import LinkForces, object_weights
 from vt_gym.sim.objects_base import GripState, ObjectStatus, SceneObject
 from vt_gym.sim.robot import PandaDigit, RobotParams, RobotReading
@@ -117,6 +118,8 @@ class Scene:
 
     def _spawn(self, obj: SceneObject, rng: np.random.Generator) -> None:
         self.object = obj
+        if self.robot_params.gel_model == ELASTIC_LAYER and hasattr(obj, "ridges_collide"):
+            obj.ridges_collide = True  # one surface for image, force and grip (vt_gym.sim.rigid.connector)
         obj.spawn(self.client, rng)
         self._settle()
 
@@ -224,6 +227,10 @@ class Scene:
 
     def gel_links(self) -> Sequence[int]:
         return self.robot.gel_links
+
+    def pad_links(self) -> Sequence[int]:
+        """The links behind the gels [left, right] that take their contact forces."""
+        return self.robot.pad_links
 
     def depth_camera(self, eye_m: Sequence[float], look_at_m: Sequence[float], **intrinsics: float) -> DepthCamera:
         """An RGB-D camera in this world (the grasp pipeline's; ``intrinsics`` as ``DepthCamera``'s keywords)."""
