@@ -33,6 +33,7 @@ import numpy as np
 
 from vt_gym.policies import ControllerState, PaperController, notify_subtask_start
 from vt_gym.reporting.bench_record import load_average, machine
+from vt_gym.sim.gel_law import ELASTIC_LAYER, GEL_POISSON_RATIO, ElasticLayer
 from vt_gym.sim.press_scene import PushedSphere
 from vt_gym.specs.task_spec import load_task, task_files
 
@@ -47,7 +48,7 @@ PRESS_SETTLE_STEPS = 30  # choice: 0.5 s at 60 Hz per force level; the press set
 PRESS_AVERAGE_STEPS = 10  # the last frames of each level, averaged
 PRESS_TASK = "vt_gym/LiftGlass-v0"  # any rigid task: its hand is lifted clear of the object for the press
 PRESS_LIFT_M = 0.15  # the hand's height above the object's grasp point during the press
-POISSON_RATIO = 0.5  # estimate: silicone elastomers are nearly incompressible (nu 0.45-0.5)
+POISSON_RATIO = GEL_POISSON_RATIO  # the gel law's (vt_gym.sim.gel_law): silicone is nearly incompressible
 
 
 def single_object_tasks() -> list[str]:
@@ -205,9 +206,15 @@ def contact_curve(trace: ClosingTrace, lead_frames: int = 3, stride: int = 3) ->
 # ---------------------------------------------------------------------------------------------- the pressed sphere
 def law_depth_m(force_n: float, radius_m: float, young_pa: float, thickness_m: float,
                 poisson: float = POISSON_RATIO) -> float:
-    """The elastic-layer law's indentation at ``force_n``: d = sqrt(F t / (pi R E*))."""
-    e_star = young_pa / (1.0 - poisson**2)
-    return math.sqrt(force_n * thickness_m / (math.pi * radius_m * e_star))
+    """The elastic-layer law's indentation at ``force_n``: d = sqrt(F t / (pi R E*)) (vt_gym.sim.gel_law)."""
+    return ElasticLayer(young_pa, poisson, thickness_m).sphere_indentation_m(radius_m, force_n)
+
+
+def pressed_radius_m(sphere_radius_m: float, config: Any) -> float:
+    """The radius the law sees: the sphere's, combined with the gel's dome where the image has one (the elastic
+    layer on a domed gel: 1 / R = 1 / R_sphere + 1 / R_dome, two paraboloids pressed together)."""
+    dome = config.gel_dome_radius_m if config.gel_model == ELASTIC_LAYER else 0.0
+    return sphere_radius_m if dome <= 0.0 else 1.0 / (1.0 / sphere_radius_m + 1.0 / dome)
 
 
 def contact_radius_m(depth: np.ndarray, pixel_m: tuple[float, float], blur_sigma_m: float) -> float:
@@ -247,6 +254,7 @@ def press_sphere(env: Any, seed: int = 0, forces_n: Sequence[float] = PRESS_FORC
     cfg = sensor.config
     pixel = (cfg.sensing_width_m / sensor.width, cfg.sensing_height_m / sensor.height)
     young, thickness = cfg.gel_young_modulus_pa, cfg.gel_thickness_m
+    pressed_radius = pressed_radius_m(SPHERE_RADIUS_M, cfg)
     rows = []
     for target in forces_n:
         push["force_n"] = float(target)
@@ -263,8 +271,8 @@ def press_sphere(env: Any, seed: int = 0, forces_n: Sequence[float] = PRESS_FORC
                                 math.sqrt(float((depth > 0.01 * peak).sum()) * pixel[0] * pixel[1] / math.pi)
                                 if peak > 0 else 0.0, saturated_fraction(frame.rgb)))
         force, peak, radius, radius_threshold, saturated = (float(v) for v in np.mean(samples, axis=0))
-        d_law = law_depth_m(force, SPHERE_RADIUS_M, young, thickness) if force > 0 else 0.0
-        a_law = math.sqrt(2.0 * SPHERE_RADIUS_M * d_law)
+        d_law = law_depth_m(force, pressed_radius, young, thickness) if force > 0 else 0.0
+        a_law = ElasticLayer.sphere_contact_radius_m(pressed_radius, d_law)
         rows.append({"push_n": float(target), "force_n": force, "max_depth_m": peak, "radius_m": radius,
                      "radius_1pct_m": radius_threshold, "saturated_fraction": saturated,
                      "law_depth_m": d_law, "law_radius_m": a_law,
@@ -272,6 +280,7 @@ def press_sphere(env: Any, seed: int = 0, forces_n: Sequence[float] = PRESS_FORC
                      "radius_ratio": radius / a_law if a_law > 0 else None})
     sphere.remove()
     return {"env_id": base.spec.id if base.spec else str(base), "sphere_radius_m": SPHERE_RADIUS_M,
+            "law_radius_of_curvature_m": pressed_radius,
             "young_modulus_pa": young, "poisson_ratio": POISSON_RATIO, "gel_thickness_m": thickness,
             "effective_modulus_pa": young / (1.0 - POISSON_RATIO**2),
             "gel_smoothing_sigma_m": cfg.gel_smoothing_sigma_m, "rows": rows}

@@ -77,7 +77,7 @@ def sphere_table(record: dict[str, Any]) -> str:
         s = c["sphere"]
         lines.append(f"- {c['label']}: law with E = {s['young_modulus_pa'] / 1e6:g} MPa, nu = {s['poisson_ratio']:g}, "
                      f"E* = {s['effective_modulus_pa'] / 1e6:.3f} MPa, t = {s['gel_thickness_m'] * 1e3:g} mm, "
-                     f"R = {s['sphere_radius_m'] * 1e3:g} mm; pressed into the left DIGIT of "
+                     f"R = {s['sphere_radius_m'] * 1e3:g} mm{_dome_text(s)}; pressed into the left DIGIT of "
                      f"{short_task(s['env_id'])}'s hand.")
     return "\n".join(lines)
 
@@ -101,3 +101,11 @@ def contact_markdown(record: dict[str, Any]) -> str:
 def contact(root: Path) -> str:
     """The docs' contact block, from benchmarks/contact.json."""
     return contact_markdown(read_json(root / CONTACT_FILE))
+
+
+def _dome_text(sphere: dict) -> str:
+    """The radius the law used when the gel is domed (1 / R = 1 / R_sphere + 1 / R_dome), if it differs."""
+    radius = sphere.get("law_radius_of_curvature_m", sphere["sphere_radius_m"])
+    if abs(radius - sphere["sphere_radius_m"]) < 1e-12:
+        return ""
+    return f" (with the gel's dome: R = {radius * 1e3:.2f} mm)"

@@ -72,6 +72,11 @@ class DigitConfig(Params, prefix="tactile_"):
     # overlap lowered until it integrates to that force (vt_gym.tactile.depth.law_imprint), a FEM body a sphere of its
     # radius under its force (vt_gym.tactile.depth.soft_contact). The env sets it from its robot's gel_model.
     gel_model: str = choice(PER_POINT_SPRING, GEL_MODELS)
+    # The DIGIT's gel is domed: TACTO models it as a curved surface of radius 0.1 m (TACTO config_digit.yml,
+    # "curvature: True, R: 0.1"). Used by gel_model="elastic_layer": the gel surface recedes r^2 / (2 R) behind its
+    # apex at the centre, so a flat face first touches a small patch that grows with the force; 0 = a flat gel.
+    # The default per-point path keeps the flat gel it was calibrated with.
+    gel_dome_radius_m: float = number(0.1, 0.0, 10.0)
 
     # --- optics ---------------------------------------------------------------------------------------------
     # Three point LEDs behind the gel as on the DIGIT (TACTO config_digit.yml: red, green, blue at polar angles

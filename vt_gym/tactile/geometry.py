@@ -31,7 +31,7 @@ from vt_gym.sim.gel_law import ELASTIC_LAYER, GEL_POISSON_RATIO, ElasticLayer
 from vt_gym.tactile.config import DigitConfig, ImageGrid
 from vt_gym.tactile.depth.discovery import BodyCatalog, BodyInfo, ProbeBox
 from vt_gym.tactile.depth.frames import rotation
-from vt_gym.tactile.depth.law_imprint import LawImprints, PadForces
+from vt_gym.tactile.depth.law_imprint import LawImprints, PadForces, dome_recess_m
 from vt_gym.tactile.depth.ray_sources import MeshRaySource, RayFieldSource
 from vt_gym.tactile.depth.rays import RayCaster, RayExclusions
 from vt_gym.tactile.depth.reuse import PartCache
@@ -91,7 +91,8 @@ class GelGeometry:
                 raise ValueError(f'gel_model="elastic_layer" reads the gel\'s force from its pad link, and link {pad} '
                                  f"of body {self.body} has no collision shape: pass contact_link (the pad link)")
             layer = ElasticLayer(cfg.gel_young_modulus_pa, GEL_POISSON_RATIO, cfg.gel_thickness_m)
-            self.law = LawImprints(PadForces(self._pb, self.body, pad), layer, self.pitch_x_m * self.pitch_y_m)
+            self.law = LawImprints(PadForces(self._pb, self.body, pad), layer, self.pitch_x_m * self.pitch_y_m,
+                                   dome_recess_m(self.xs, self.ys, cfg.gel_dome_radius_m))
 
     @property
     def rays_last_frame(self) -> int:

@@ -18,6 +18,10 @@ law's contact radius, which a scaled overlap would not have). Only if no shift u
 A body with F > 0 whose surface does not reach the gel at all (a convex hull's collision margin makes Bullet's
 contact start 0.1 mm before the surface, vt_gym.sim.rigid.base.HULL_MARGIN_M) is measured with shifts the same way,
 from MIN_SHIFT_M up to the gel thickness. A body with F = 0 leaves no imprint.
+
+The gel is domed (``DigitConfig.gel_dome_radius_m``): the overlaps are taken with its curved surface, which recedes
+r^2 / (2 R) behind the flat plane the sources measure against, so that a flat face pressed on the gel shows a patch
+that grows with the force, as on a real DIGIT.
 """
 
 from __future__ import annotations
@@ -113,14 +117,38 @@ SHIFT_TRIES = 6
 MIN_SHIFT_M = 1.0e-6
 
 
+def dome_recess_m(xs_m: np.ndarray, ys_m: np.ndarray, radius_m: float) -> np.ndarray | None:
+    """How far a domed gel's surface lies behind its apex at each sample, r^2 / (2 R) (rows ys, columns xs; the
+    paraboloid of a sphere of radius R near its apex); None for a flat gel (R = 0)."""
+    if radius_m <= 0.0:
+        return None
+    return ((xs_m[None, :] ** 2 + ys_m[:, None] ** 2) / (2.0 * radius_m)).astype(np.float32)
+
+
+def on_dome(parts: Sequence[Part], recess_m: np.ndarray | None) -> list[Part]:
+    """Overlaps with the flat gel plane turned into overlaps with the domed surface (the recess taken off); parts
+    left without overlap are dropped."""
+    if recess_m is None:
+        return list(parts)
+    out = []
+    for i0, j0, g in parts:
+        domed = np.maximum(g - recess_m[i0:i0 + g.shape[0], j0:j0 + g.shape[1]], 0.0)
+        if domed.any():
+            out.append((i0, j0, domed))
+    return out
+
+
 class LawImprints:
     """Each rigid body's parts replaced by the law's imprint under its pad force (see the module doc).
 
     ``apply``'s groups may hold a group with no parts: a body with force whose surface does not reach the gel.
+    ``recess_m``: the domed gel's recess behind the flat plane at every sample (``dome_recess_m``), None if flat.
     """
 
-    def __init__(self, forces: PadForces, layer: ElasticLayer, cell_area_m2: float) -> None:
+    def __init__(self, forces: PadForces, layer: ElasticLayer, cell_area_m2: float,
+                 recess_m: np.ndarray | None = None) -> None:
         self.forces, self.layer, self.cell_area_m2 = forces, layer, float(cell_area_m2)
+        self.recess_m = recess_m
         self.pad_force_n = 0.0  # every body's normal force on the pad at the last ``apply``
         self.unimprinted_force_n = 0.0  # of it, the force of bodies that overlap no gel cell (no imprint to show)
         self.solutions: dict[tuple[int, ...], LawSolution] = {}  # of the last ``apply``, per group of bodies
@@ -141,10 +169,11 @@ class LawImprints:
         bodies: list[int] = []
         self.pad_force_n = self.unimprinted_force_n = sum(forces.values())
         self.solutions = {}
-        for group, group_parts in groups.items():
+        for group, flat_parts in groups.items():
             force = sum(forces.get(b, 0.0) for b in group)
             if not force > 0.0:
                 continue  # no imprint without force
+            group_parts = on_dome(flat_parts, self.recess_m)
             if group_parts:
                 i0, j0, overlap = merge_parts(group_parts)
                 solution = overlap_force_offset(overlap, force, self.layer, self.cell_area_m2)
@@ -173,7 +202,7 @@ class LawImprints:
             shift, tries = MIN_SHIFT_M, 1 + math.ceil(math.log(thickness / MIN_SHIFT_M, SHIFT_GROWTH))
         for _ in range(tries):
             shift = min(shift, thickness)
-            parts = remeasure(group, shift)
+            parts = on_dome(remeasure(group, shift), self.recess_m)
             if parts:
                 i0, j0, shifted = merge_parts(parts)
                 if self.layer.force_n(shifted, self.cell_area_m2) >= force:
