@@ -16,6 +16,8 @@ ROBUSTNESS = "baselines/robustness"
 DETECTION_SCORES = "baselines/detection_report/scores.csv"
 LEARNED = "baselines/learned"
 MODELS = "baselines/models"
+# Table I on the opt-in elastic-layer gel (issue 25): `vt-gym evaluate --set gel_model=elastic_layer`, not the defaults
+TABLE1_ELASTIC = "baselines/preview/elastic_layer/table1_sim.csv"
 
 
 def _fixed(value: float, digits: int = 1) -> str:
@@ -70,6 +72,30 @@ def table1_fidelity(root: Path) -> str:
         f"| compressions within x{COMPRESSION_FACTOR:g} of the paper's | {len(f.compressions_within)}/{f.n} "
         f"| within: {which(f.compressions_within)} |",
     ])
+
+
+def table1_elastic_preview(root: Path) -> str:
+    """Table I on the opt-in elastic-layer gel beside the shipped run and the paper: the means per task, and the three
+    fidelity figures of each run."""
+    paper = load_table1(root / TABLE1_PAPER)
+    shipped = {r["env_id"]: r for r in read_csv(root / TABLE1_SIM)}
+    names = {"duration_s": "duration [s]", "compression_pct": "% compression", "slips": "# slips"}
+    header = " | ".join(f"{n} shipped / elastic / paper" for n in names.values())
+    lines = [f"| task | success shipped / elastic | {header} |", "|---|---|" + "---|" * len(names)]
+    for e in read_csv(root / TABLE1_ELASTIC):
+        s, ref = shipped[e["env_id"]], paper[e["env_id"]]
+        runs = int(e["episodes"])
+        success = (f"{round(float(s['success_rate']) * int(s['episodes']))}/{s['episodes']} / "
+                   f"{round(float(e['success_rate']) * runs)}/{runs}")
+        cells = [f"{_fixed(float(s[f'{k}_mean']))} / {_fixed(float(e[f'{k}_mean']))} / {_fixed(ref.mean[k])}"
+                 for k in names]
+        lines.append(f"| {_experiment_label(e['experiment'])} | {success} | " + " | ".join(cells) + " |")
+    lines += ["", "| run | slips' Spearman | durations within 25 % | compressions within x1.5 |", "|---|---|---|---|"]
+    for label, path in (("shipped", TABLE1_SIM), ("elastic_layer", TABLE1_ELASTIC)):
+        f = fidelity(root / path, root / TABLE1_PAPER)
+        lines.append(f"| {label} | {f.slips_spearman:.2f} | {len(f.durations_within)}/{f.n} "
+                     f"| {len(f.compressions_within)}/{f.n} |")
+    return "\n".join(lines)
 
 
 def _robustness_rows(root: Path, names: tuple[str, ...]) -> list[dict[str, str]]:
