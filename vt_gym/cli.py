@@ -32,6 +32,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         if "baseline" in policies and True not in settings or policies == ("baseline",) and False in settings:
             raise SystemExit("vt-gym: error: --policy baseline needs --tactile on: the paper's controller detects "
                              "touch and slip in the DIGIT images")
+        reference = []
+        if args.panda_gym:  # before and after the tasks: the ratio is then measured under the same load drift
+            from vt_gym.bench.panda_gym_reference import bench_panda_gym
+
+            reference.append(bench_panda_gym(args.panda_gym))
         rows = []
         for env_id in ids:
             for policy in policies:
@@ -42,10 +47,19 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                                                    repeat=args.repeat, policy=policy))
                     print(f"  {env_id} tactile={'on' if tactile else 'off'} policy={policy}: "
                           f"RTF {rows[-1].real_time_factor:.1f}", file=sys.stderr)
+        if args.panda_gym:
+            from vt_gym.bench.panda_gym_reference import add_ratios, format_ratios
+
+            reference.append(bench_panda_gym(args.panda_gym))
+            add_ratios(rows, reference)
         print(format_env_bench(rows))
+        if reference:
+            print("\n" + format_ratios(rows, reference))
         workload = {"policies": list(policies), "tasks": list(ids),
                     "tactile": [("on" if t else "off") for t in settings],
                     "simulated_s_per_run": args.seconds, "repeat": args.repeat}
+        if reference:
+            workload["panda_gym_reference"] = reference
     elif args.what == "vector":
         import vt_gym
         from vt_gym.bench.vector_bench import bench_vector, format_vector_bench
@@ -302,6 +316,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--policy", nargs="+", choices=["auto", "explore", "baseline", "scripted"], default=["auto"],
                        help="env bench: who drives the episodes (one or more); auto = the exploring policy with the "
                             "DIGITs on and off and the paper's baseline with them on (it needs their images)")
+    bench.add_argument("--panda-gym", metavar="PYTHON",
+                       help="env bench: also time panda-gym's PandaPickAndPlace-v3 under random actions (before and "
+                            "after the tasks) in this interpreter, which has panda-gym installed, and report each "
+                            "row's steps/s as a ratio to it (issue 25's speed target)")
     bench.add_argument("--envs", type=_positive_int, default=2, help="vector bench: envs in parallel (>= 2)")
     kinds = ["AsyncVectorEnv", "SubprocVecEnv", "HybridVecEnv"]  # vt_gym.bench.vector_bench.VECTOR_KINDS
     bench.add_argument("--vector-envs", nargs="+", choices=kinds, default=kinds,

@@ -43,6 +43,7 @@ class EnvBenchRow:
     runs: int = 1
     real_time_factor_min: float = 0.0  # over the runs (a shared VM's run-to-run spread is several percent)
     real_time_factor_max: float = 0.0
+    ratio_to_panda_gym: float | None = None  # control_steps_per_s over panda-gym's (``--panda-gym``), same run
 
     @property
     def env_s(self) -> float:
