@@ -43,3 +43,82 @@ def plane_indentation(heights: np.ndarray, x_m: np.ndarray, y_m: np.ndarray, row
             v = zero if v < zero else v
             inner[c] = top if v > top else v
 
+
+
+# The box filter below sums in float64; every sum is exact (so any order gives the same, correctly rounded result)
+# when all non-zero values lie in [2^-33, 2^-3] m: each is then a multiple of 2^-56, and a sum of 25 of them stays
+# below 2^2 x 2^-3 < 2^53 x 2^-56. A block with a value outside that range is left to OpenCV.
+_EXACT_MIN = np.float32(2.0 ** -33)
+_EXACT_MAX = np.float32(2.0 ** -3)
+_ABS_MASK = np.uint32(0x7FFFFFFF)
+_MIN_BITS = np.array([_EXACT_MIN], np.float32).view(np.uint32)[0]
+_SPAN_BITS = np.array([_EXACT_MAX], np.float32).view(np.uint32)[0] - _MIN_BITS
+BOX_SIZE = 5  # the one filter size compiled here (the default supersampling); other sizes go to OpenCV
+
+
+@njit(cache=True, nogil=True)
+def plane_indentation_box(heights: np.ndarray, x_m: np.ndarray, y_m: np.ndarray, rows: tuple[int, int],
+                          cols: tuple[int, int], plane: tuple[float, float, float, float, float],
+                          top_m: float, pad: int) -> np.ndarray:
+    """The ring ``plane_indentation`` writes (the block of stored points [ra, rb) x [ca, cb) inside a zero ring
+    ``pad`` wide) after ``cv2.blur(ring, (5, 5), borderType=BORDER_CONSTANT)``, as a new contiguous float32 array;
+    an empty (0 x 0) one when a value falls outside the range where the float64 sums are exact (then call the two
+    steps instead).
+
+    OpenCV's box filter of float32 sums in float64 and scales by 1 / 25: with exact sums its result is
+    float32(sum x (1 / 25)) whatever the order of the additions, which is what this computes: the indentation
+    (the same float32 operations as ``plane_indentation``) inside a zero border, then per output row the column
+    sums of five rows and the sum of five neighbouring column sums, loops over contiguous rows that LLVM
+    vectorises.
+    """
+    ra, rb = rows
+    ca, cb = cols
+    e0, e1, e2 = np.float32(plane[0]), np.float32(plane[1]), np.float32(plane[2])
+    a_x, a_y = np.float32(plane[3]), np.float32(plane[4])
+    top = np.float32(top_m)
+    zero = np.float32(0.0)
+    n = cb - ca
+    n_rows, n_cols = rb - ra + 2 * pad, n + 2 * pad
+    half = BOX_SIZE // 2
+    x_term = (x_m[ca:cb] - e0) * a_x + e2
+    field = np.zeros((n_rows + 2 * half, n_cols + 2 * half), np.float32)  # the ring inside the filter's border
+    bits = field.view(np.uint32)
+    outside = 0
+    for r in range(rb - ra):
+        z = heights[ra + r, ca:cb]
+        y = (y_m[ra + r] - e1) * a_y
+        inner = field[half + pad + r, half + pad:half + pad + n]
+        for c in range(n):
+            v = (x_term[c] + y) - z[c]
+            v = zero if v < zero else v
+            inner[c] = top if v > top else v
+        # on the bit patterns: +-0, or a positive float in [_EXACT_MIN, _EXACT_MAX] (NaN and inf are outside)
+        row_bits = bits[half + pad + r, half + pad:half + pad + n]
+        for c in range(n):
+            b = row_bits[c]
+            outside += ((b & _ABS_MASK) != 0) & ((b - _MIN_BITS) > _SPAN_BITS)
+    if outside:
+        return np.zeros((0, 0), np.float32)
+    scale = 1.0 / (BOX_SIZE * BOX_SIZE)
+    ring = np.empty((n_rows, n_cols), np.float32)
+    width = n_cols + 2 * half
+    column = np.zeros(width, np.float64)  # sum of the five field rows around the output row (exact)
+    for t in range(BOX_SIZE - 1):
+        f = field[t]
+        for c in range(width):
+            column[c] += np.float64(f[c])
+    pairs = np.empty(width - 1, np.float64)
+    for r in range(n_rows):
+        enter = field[r + BOX_SIZE - 1]
+        for c in range(width):
+            column[c] += np.float64(enter[c])
+        for c in range(width - 1):
+            pairs[c] = column[c] + column[c + 1]
+        p0, p2, c4 = pairs[0:n_cols], pairs[2:n_cols + 2], column[4:n_cols + 4]
+        dst = ring[r]
+        for c in range(n_cols):
+            dst[c] = np.float32(((p0[c] + p2[c]) + c4[c]) * scale)
+        leave = field[r]
+        for c in range(width):
+            column[c] -= np.float64(leave[c])
+    return ring

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from vt_gym.tactile.depth.field_kernels import plane_indentation
+from vt_gym.tactile.depth.field_kernels import BOX_SIZE, plane_indentation, plane_indentation_box
 
 # Stored window: the sensing area plus this border, so a link may slide this far before the field is rebuilt.
 # Rays cost more per point than the NumPy primitives, so ray fields store a wider border (fewer rebuilds).
@@ -44,6 +44,7 @@ FIELD_MARGIN_M = 1.5e-3
 # |z| x tilt, 30 um (0.4 px at QVGA) for a point 0.5 mm deep in the gel, 0.12 mm for one 2 mm deep. A held plug
 # rocks by a few hundredths of a radian within a few frames; a tighter bound rebuilds nearly every frame.
 FIELD_MAX_TILT_RAD = 6e-2
+_NO_RING = np.zeros((0, 0), np.float32)
 
 
 @dataclass(frozen=True)
@@ -241,11 +242,17 @@ class HeightField:
         # (linear) filter and warp: on the samples, 25 times fewer points. The plane at the stored points is
         # x_term[col] + y_term[row]; one compiled pass writes the block and its ring (see field_kernels).
         top = self.thickness_m * d22
-        work = self._work()
-        plane_indentation(self.heights, self._x_m, self._y_m, (ra, rb), (ca, cb), (e0, e1, e2, a_x, a_y),
-                          top if plane_top - self._lowest > top else math.inf, work, pad)
-        ring = work[ra:rb + 2 * pad, ca:cb + 2 * pad]
-        cv2.blur(ring, (s, s), dst=ring, borderType=cv2.BORDER_CONSTANT)
+        plane = (e0, e1, e2, a_x, a_y)
+        top_m = top if plane_top - self._lowest > top else math.inf
+        # One compiled pass when its float64 sums are exact (then it equals OpenCV's blur to the bit), else the
+        # indentation and OpenCV's box filter.
+        ring = plane_indentation_box(self.heights, self._x_m, self._y_m, (ra, rb), (ca, cb), plane, top_m,
+                                     pad) if s == BOX_SIZE else _NO_RING
+        if ring.size == 0:
+            work = self._work()
+            plane_indentation(self.heights, self._x_m, self._y_m, (ra, rb), (ca, cb), plane, top_m, work, pad)
+            ring = work[ra:rb + 2 * pad, ca:cb + 2 * pad]
+            cv2.blur(ring, (s, s), dst=ring, borderType=cv2.BORDER_CONSTANT)
         ra, ca = ra - pad, ca - pad
         # in the computed block (which starts at stored point (ra, ca))
         u[2] = (d00 * x_c + d01 * y_c + e0 - g.x0_m) / px - (self.f0 + ca)
