@@ -122,3 +122,42 @@ def plane_indentation_box(heights: np.ndarray, x_m: np.ndarray, y_m: np.ndarray,
         for c in range(width):
             column[c] -= np.float64(leave[c])
     return ring
+
+
+@njit(cache=True, nogil=True)
+def below_span(values: np.ndarray, limit: float) -> tuple[int, int]:
+    """First index and one past the last index of ``values`` below ``limit`` ((0, 0) if none), as
+    ``np.flatnonzero(values < limit)[[0, -1]]`` finds them when ``limit`` has the type NumPy compares in."""
+    n = values.shape[0]
+    first = 0
+    while first < n and not values[first] < limit:
+        first += 1
+    if first == n:
+        return 0, 0
+    last = n - 1
+    while not values[last] < limit:
+        last -= 1
+    return first, last + 1
+
+
+@njit(cache=True, nogil=True)
+def positive_box(samples: np.ndarray) -> tuple[int, int, int, int]:
+    """``cv2.boundingRect((samples > 0).view(np.uint8))``: (x, y, width, height) of the positive samples,
+    (0, 0, 0, 0) if none."""
+    h, w = samples.shape
+    r0, r1, c0, c1 = h, -1, w, -1
+    for r in range(h):
+        row = samples[r]
+        lo, hi = w, -1
+        for c in range(w):
+            if row[c] > 0.0:
+                lo = min(lo, c)
+                hi = c
+        if hi >= 0:
+            r0 = min(r0, r)
+            r1 = r
+            c0 = min(c0, lo)
+            c1 = max(c1, hi)
+    if r1 < 0:
+        return 0, 0, 0, 0
+    return c0, r0, c1 - c0 + 1, r1 - r0 + 1

@@ -31,7 +31,13 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from vt_gym.tactile.depth.field_kernels import BOX_SIZE, plane_indentation, plane_indentation_box
+from vt_gym.tactile.depth.field_kernels import (
+    BOX_SIZE,
+    below_span,
+    plane_indentation,
+    plane_indentation_box,
+    positive_box,
+)
 
 # Stored window: the sensing area plus this border, so a link may slide this far before the field is rebuilt.
 # Rays cost more per point than the NumPy primitives, so ray fields store a wider border (fewer rebuilds).
@@ -71,13 +77,13 @@ class FineGrid:
 
     def cols_covering(self, lo_m: float, hi_m: float, border: int = 0) -> tuple[int, int]:
         """Fine column range [a, b) covering x in [lo, hi], at most ``border`` fine points outside the grid."""
-        a = int(np.floor((lo_m - self.x0_m) / self.pitch_x_m))
-        b = int(np.ceil((hi_m - self.x0_m) / self.pitch_x_m)) + 1
+        a = math.floor((lo_m - self.x0_m) / self.pitch_x_m)
+        b = math.ceil((hi_m - self.x0_m) / self.pitch_x_m) + 1
         return max(a, -border), min(b, self.n_cols * self.sub + border)
 
     def rows_covering(self, lo_m: float, hi_m: float, border: int = 0) -> tuple[int, int]:
-        a = int(np.floor((lo_m - self.y0_m) / self.pitch_y_m))
-        b = int(np.ceil((hi_m - self.y0_m) / self.pitch_y_m)) + 1
+        a = math.floor((lo_m - self.y0_m) / self.pitch_y_m)
+        b = math.ceil((hi_m - self.y0_m) / self.pitch_y_m) + 1
         return max(a, -border), min(b, self.n_rows * self.sub + border)
 
     def stored_window(
@@ -261,7 +267,7 @@ class HeightField:
                                  flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT,
                                  borderValue=0.0)
         # Crop to the samples that indent (one compare and OpenCV's bounding box of the non-zero mask).
-        c0, r0, cw, rh = cv2.boundingRect((samples > 0.0).view(np.uint8))
+        c0, r0, cw, rh = positive_box(samples)
         if cw == 0:
             return True, None
         samples = np.ascontiguousarray(samples[r0:r0 + rh, c0:c0 + cw])
@@ -307,7 +313,8 @@ def _reaching(mins: np.ndarray, all_below: float, plane_top: float, margin: int)
     object), without a pass over ``mins``."""
     if plane_top > all_below:
         return 0, len(mins)
-    idx = np.flatnonzero(mins < plane_top)
-    if idx.size == 0:
+    # NumPy compares a float32 array with a Python float in float32, with a NumPy float64 in float64
+    first, end = below_span(mins, np.float32(plane_top) if type(plane_top) is float else np.float64(plane_top))
+    if end == 0:
         return None
-    return max(0, int(idx[0]) - margin), min(len(mins), int(idx[-1]) + 1 + margin)
+    return max(0, first - margin), min(len(mins), end + margin)

@@ -96,6 +96,8 @@ def _box_stack(boxes: list[Shape]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def placed_window(placed: list[PlacedShape]) -> tuple[np.ndarray, np.ndarray]:
     """Gel-frame (x, y) bounds of all the placed shapes' windows."""
+    if len(placed) == 1:  # what np.min/np.max of one window give: new arrays of its dtype
+        return np.array(placed[0].window[0]), np.array(placed[0].window[1])
     return np.min([p.window[0] for p in placed], axis=0), np.max([p.window[1] for p in placed], axis=0)
 
 

@@ -8,6 +8,9 @@ sample. A rigid body of flat faces, compounds or hulls is instead read from one 
 
 from __future__ import annotations
 
+import bisect
+import math
+
 import numpy as np
 
 from vt_gym.sim.client import BoundClient
@@ -49,7 +52,7 @@ class ExactLinkSource:
 
     def _measure(self, origin: np.ndarray, rot: np.ndarray, com_pos: np.ndarray, com_rot: np.ndarray) -> Part | None:
         """Indentation on the fine samples where the shapes are below z = 0, supersampled on edges and rims."""
-        if not (np.all(np.isfinite(com_pos)) and np.all(np.isfinite(com_rot))):
+        if not (all(map(math.isfinite, com_pos.tolist())) and all(map(math.isfinite, com_rot.ravel().tolist()))):
             return None
         placed = place_shapes(origin, rot, com_pos, com_rot, self.shapes, 0.0)
         if not placed:
@@ -61,10 +64,10 @@ class ExactLinkSource:
         lo = np.maximum(lo, (-hx, -hy))
         hi = np.minimum(hi, (hx, hy))
         # One sample more on each side: a cell whose centre is outside the region may still be partly covered.
-        j0 = max(0, int(np.searchsorted(xs, lo[0])) - 1)
-        j1 = min(len(xs), int(np.searchsorted(xs, hi[0], side="right")) + 1)
-        i0 = max(0, int(np.searchsorted(ys, lo[1])) - 1)
-        i1 = min(len(ys), int(np.searchsorted(ys, hi[1], side="right")) + 1)
+        j0 = max(0, _search(xs, lo[0], "left") - 1)
+        j1 = min(len(xs), _search(xs, hi[0], "right") + 1)
+        i0 = max(0, _search(ys, lo[1], "left") - 1)
+        i1 = min(len(ys), _search(ys, hi[1], "right") + 1)
         if j1 <= j0 or i1 <= i0:
             return None
         cfg = samples.config
@@ -144,6 +147,21 @@ class ShapeFieldSource:
         heights = np.clip(z, samples.z_from_m, FIELD_MARGIN_M)
         return HeightField(heights, f0, g0, fine, rel_pos, rel_rot, samples.half_extent_m,
                            samples.config.gel_thickness_m, floor_m=samples.z_from_m)
+
+
+_SORTED_LISTS: dict[int, tuple[np.ndarray, list[float]]] = {}
+
+
+def _search(values: np.ndarray, x: float, side: str) -> int:
+    """``np.searchsorted(values, x, side)`` for an ascending float array, by bisection of a cached list (a NumPy
+    call on a scalar costs several microseconds; this runs four times per frame). Non-finite x goes to NumPy."""
+    if not math.isfinite(x):
+        return int(np.searchsorted(values, x, side=side))
+    hit = _SORTED_LISTS.get(id(values))
+    if hit is None or hit[0] is not values:
+        hit = (values, values.tolist())  # holds the array, so its id stays its own while cached
+        _SORTED_LISTS[id(values)] = hit
+    return (bisect.bisect_left if side == "left" else bisect.bisect_right)(hit[1], x)
 
 
 def second_difference(d: np.ndarray) -> np.ndarray:
