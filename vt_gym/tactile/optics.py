@@ -18,6 +18,7 @@ background.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -26,7 +27,7 @@ from vt_gym.tactile.backgrounds import load_capture
 from vt_gym.tactile.config import DigitConfig, ImageGrid
 from vt_gym.tactile.noise_add import add_noise
 from vt_gym.tactile.noise_fill import fill_levels, level_tables
-from vt_gym.tactile.shading import compose, shade_samples
+from vt_gym.tactile.shading import compose, compose_noisy, shade_samples
 
 # Frames are built in a signed form, int8 = uint8 level - 128 (the same bits with the top one flipped), so that adding
 # the signed noise is one saturating int8 add, clip(level + noise, 0, 255) in one SIMD pass (see ``noise_add``):
@@ -44,6 +45,17 @@ def to_unsigned(signed: np.ndarray) -> np.ndarray:
     out = signed.view(np.uint8)
     np.bitwise_xor(out, np.uint8(SIGNED_OFFSET), out=out)
     return out
+
+
+class Shaded(NamedTuple):
+    """An imprint's colour change on the samples (float32 h x w x 3, levels) and where it lands: its pixel block's
+    top-left (r0, c0) and its part inside the image, pixel rows and columns [a, b), [e, f)."""
+
+    delta: np.ndarray
+    r0: int
+    c0: int
+    rows: tuple[int, int]
+    cols: tuple[int, int]
 
 
 class DigitOptics:
@@ -140,12 +152,33 @@ class DigitOptics:
         background, written in one compiled pass over the pixels (see ``shading``): pixel-size float arrays are
         0.85 MB each, and every pass over one is memory-bound.
         """
+        return self._compose(self.shade(depth, i0, j0))
+
+    def shade(self, depth: np.ndarray, i0: int, j0: int) -> Shaded:
+        """The sample colour change of the smoothed samples ``[i0:, j0:]`` and its pixel window: what ``render``
+        and :meth:`frame` compose with the background."""
         h, w = depth.shape
         delta = shade_samples(np.ascontiguousarray(depth, dtype=np.float32), i0, j0, self.neg_lx, self.neg_ly,
                               self.lz, self.gain, self.bright_gain, self.colors, self._sobel_x, self._sobel_y,
                               self._bright_rate, self._brightness)
         r0, c0, a, b, e, f = self._pixel_window(h, w, i0, j0)
-        return compose(delta, r0, c0, self.grid.step_u, self.grid.step_v, (a, b), (e, f), self.background_signed)
+        return Shaded(delta, r0, c0, (a, b), (e, f))
+
+    def frame(self, shaded: Shaded, noise: NoiseBank) -> np.ndarray:
+        """The uint8 frame of a shaded imprint with this frame's noise: ``noise.apply(render(...))`` in one pass
+        over the pixels (the same frame, the same draws from the noise generator)."""
+        window = noise.draw()
+        if window is None:
+            return to_unsigned(self._compose(shaded))
+        bank, dy, dx = window
+        g = self.grid
+        return compose_noisy(shaded.delta, shaded.r0, shaded.c0, g.step_u, g.step_v, shaded.rows, shaded.cols,
+                             self.background_signed, bank, dy, dx)
+
+    def _compose(self, shaded: Shaded) -> np.ndarray:
+        g = self.grid
+        return compose(shaded.delta, shaded.r0, shaded.c0, g.step_u, g.step_v, shaded.rows, shaded.cols,
+                       self.background_signed)
 
     def shading_delta(self, depth: np.ndarray, i0: int = 0, j0: int = 0) -> np.ndarray:
         """The colour change (float32 HxWx3, levels, before rounding and saturation) that ``render`` adds to the
@@ -230,8 +263,15 @@ class NoiseBank:
 
     def apply(self, signed_image: np.ndarray) -> np.ndarray:
         """A new uint8 image: the signed-form image (see SIGNED_OFFSET) plus this frame's noise, saturated."""
-        if self.std <= 0.0:
+        window = self.draw()
+        if window is None:
             return to_unsigned(signed_image.copy())
+        return add_noise(signed_image, *window)
+
+    def draw(self) -> tuple[np.ndarray, int, int] | None:
+        """This frame's noise: (bank, dy, dx), the window ``bank[dy:dy + H, dx:dx + W]``; None without noise."""
+        if self.std <= 0.0:
+            return None
         self._frames += 1
         if self.refill_interval and self._frames % self.refill_interval == 0:
             self._fill(self._next_refill)
@@ -241,4 +281,4 @@ class NoiseBank:
         dy, dx = divmod(rest, self.pad + 1)
         if self._stale[b]:
             self._fill(b)
-        return add_noise(signed_image, self._banks[b], dy, dx)
+        return self._banks[b], dy, dx

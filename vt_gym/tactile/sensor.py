@@ -159,7 +159,7 @@ class DigitSensor:
         self.noise = NoiseBank(self.width, self.height, self.config, _as_generator(seed))
         self.last_contact = False
         self.last_frame: TactileFrame | None = None
-        # (patch origin, patch depth, noise-free signed-form image, depth image) of the last contact frame
+        # (patch origin, patch depth, shaded imprint (optics.Shaded), depth image) of the last contact frame
         self._last_clean: tuple | None = None
         # all zero (built once, on first use, and shared by every frame without contact)
         self._no_depth = DepthImage((self.height, self.width))
@@ -213,9 +213,10 @@ class DigitSensor:
         """Measure the contact now and return the frame; updates ``last_contact`` and ``last_frame``."""
         patch = self.geometry.compute()
         if patch is None:
-            base, depth = self.optics.background_signed, self._no_depth
+            depth = self._no_depth
             bodies: tuple[int, ...] = ()
             self._last_clean = None
+            rgb = self.noise.apply(self.optics.background_signed)
         else:
             bodies = patch.bodies
             last = self._last_clean
@@ -225,14 +226,14 @@ class DigitSensor:
                 and last[1].shape == patch.depth.shape
                 and np.array_equal(last[1], patch.depth)
             ):
-                base, depth = last[2], last[3]  # the same indentation: only the noise is new
+                shaded, depth = last[2], last[3]  # the same indentation: only the noise is new
             else:
                 smooth = self.optics.smooth(patch.depth)
-                base = self.optics.render(smooth, patch.i0, patch.j0)
+                shaded = self.optics.shade(smooth, patch.i0, patch.j0)
                 # shared by the frames that repeat this indentation
                 depth = DepthImage((self.height, self.width), self.optics, smooth, patch.i0, patch.j0)
-                self._last_clean = ((patch.i0, patch.j0), patch.depth, base, depth)
-        rgb = self.noise.apply(base)
+                self._last_clean = ((patch.i0, patch.j0), patch.depth, shaded, depth)
+            rgb = self.optics.frame(shaded, self.noise)  # the background, the imprint and the noise in one pass
         self.last_contact = patch is not None
         self.last_frame = TactileFrame(rgb=rgb, depth_image=depth, contact=self.last_contact, bodies=bodies)
         return self.last_frame

@@ -167,3 +167,81 @@ def compose(delta: np.ndarray, r0: int, c0: int, step_u: int, step_v: int, rows:
             v = np.rint(top[x] + t * (bottom[x] - top[x])) + np.float32(bg[x])
             dst[x] = np.int8(min(max(v, lo), hi))
     return out
+
+
+@njit(cache=True, nogil=True)
+def compose_noisy(delta: np.ndarray, r0: int, c0: int, step_u: int, step_v: int, rows: tuple[int, int],
+                  cols: tuple[int, int], background_signed: np.ndarray, bank: np.ndarray, dy: int,
+                  dx: int) -> np.ndarray:
+    """``noise_add.add_noise(compose(...), bank, dy, dx)`` in one pass over the frame: each output byte is the
+    composed level (saturated to int8 as ``compose`` does) plus its noise entry, saturated to 0..255.
+
+    The two calls copy the background, write the imprint into the copy, then read the copy back to add the noise
+    (three passes over 0.23 MB at 320x240); here the background row and the noise row are read once and the frame
+    is written once.
+    """
+    height, n3 = background_signed.shape[0], background_signed.shape[1] * 3
+    out = np.empty(background_signed.shape, np.uint8)
+    a, b = rows
+    e, f = cols
+    h, w = delta.shape[0], delta.shape[1]
+    ri, rw = _taps(b - a, a - r0, step_v, h)
+    ci, cw = _taps(f - e, e - c0, step_u, w)
+    n = (f - e) * 3
+    across = np.empty((h, n), np.float32)  # sample rows interpolated to the pixel columns (as in compose)
+    for k in range(h):
+        for q in range(f - e):
+            m, s = ci[q], np.float32(cw[q])
+            m1 = min(m + 1, w - 1)
+            for c in range(3):
+                across[k, 3 * q + c] = delta[k, m, c] + s * (delta[k, m1, c] - delta[k, m, c])
+    first = np.full(h, w, np.int64)
+    last = np.full(h, -1, np.int64)
+    for k in range(h):
+        src = delta[k]
+        for m in range(w):
+            if src[m, 0] != 0.0 or src[m, 1] != 0.0 or src[m, 2] != 0.0:
+                first[k] = min(first[k], m)
+                last[k] = m
+    n_cols = f - e
+    q_from = np.full(w + 1, n_cols, np.int64)
+    q_to = np.zeros(w + 1, np.int64)
+    for q in range(n_cols - 1, -1, -1):
+        q_from[min(ci[q] + 1, w - 1)] = q
+    for m in range(w - 1, -1, -1):
+        q_from[m] = min(q_from[m], q_from[m + 1])
+    for q in range(n_cols):
+        q_to[ci[q]] = q + 1
+    for m in range(1, w):
+        q_to[m] = max(q_to[m], q_to[m - 1])
+    flat_bg = background_signed.reshape(height, n3)
+    flat_out = out.reshape(height, n3)
+    noise = bank.reshape(bank.shape[0], bank.shape[1] * 3)
+    lo, hi = np.float32(-128.0), np.float32(127.0)
+    for r in range(height):
+        src, dst, nz = flat_bg[r], flat_out[r], noise[r + dy, 3 * dx:3 * dx + n3]
+        x0 = x1 = 0  # the imprint's interleaved columns [x0, x1) in this row (none: the background)
+        p = r - a
+        if 0 <= p < b - a:
+            k = ri[p]
+            k1 = min(k + 1, h - 1)
+            m_hi = max(last[k], last[k1])
+            if m_hi >= 0:
+                x0, x1 = 3 * e + 3 * q_from[min(first[k], first[k1])], 3 * e + 3 * q_to[m_hi]
+                x1 = max(x0, x1)
+        for x in range(x0):
+            dst[x] = np.uint8(min(max(np.int32(src[x]) + np.int32(nz[x]), -128), 127) + 128)
+        if x1 > x0:
+            k, t = ri[p], np.float32(rw[p])
+            k1 = min(k + 1, h - 1)
+            # slices indexed by the bare loop variable (an offset index keeps numba's negative-index check)
+            top, bottom = across[k, x0 - 3 * e:x1 - 3 * e], across[k1, x0 - 3 * e:x1 - 3 * e]
+            bg, part, nzp = src[x0:x1], dst[x0:x1], nz[x0:x1]
+            for x in range(x1 - x0):
+                v = np.rint(top[x] + t * (bottom[x] - top[x])) + np.float32(bg[x])
+                level = np.int32(np.int8(min(max(v, lo), hi)))
+                part[x] = np.uint8(min(max(level + np.int32(nzp[x]), -128), 127) + 128)
+        tail_src, tail_dst, tail_nz = src[x1:], dst[x1:], nz[x1:]
+        for x in range(n3 - x1):
+            tail_dst[x] = np.uint8(min(max(np.int32(tail_src[x]) + np.int32(tail_nz[x]), -128), 127) + 128)
+    return out
