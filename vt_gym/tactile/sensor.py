@@ -12,6 +12,7 @@ import numpy as np
 from vt_gym.sim.client import BulletClient
 from vt_gym.tactile.config import DigitConfig
 from vt_gym.tactile.geometry import GelGeometry
+from vt_gym.tactile.noise_add import same_values
 from vt_gym.tactile.optics import DigitOptics, NoiseBank
 
 _MIN_SIZE_PX, _MAX_SIZE_PX = 8, 2048
@@ -224,7 +225,8 @@ class DigitSensor:
                 last is not None
                 and last[0] == (patch.i0, patch.j0)
                 and last[1].shape == patch.depth.shape
-                and np.array_equal(last[1], patch.depth)
+                and (same_values(last[1], patch.depth) if patch.depth.ndim == 2
+                     else np.array_equal(last[1], patch.depth))
             ):
                 shaded, depth = last[2], last[3]  # the same indentation: only the noise is new
             else:
