@@ -7,6 +7,8 @@ four ring fills); here they are one vectorised loop over the block, in the same 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -161,3 +163,81 @@ def positive_box(samples: np.ndarray) -> tuple[int, int, int, int]:
     if r1 < 0:
         return 0, 0, 0, 0
     return c0, r0, c1 - c0 + 1, r1 - r0 + 1
+
+
+@njit(cache=True, nogil=True)
+def field_window(d: np.ndarray, e: np.ndarray, grid: tuple[float, float, float, float, int, int, int],
+                 field: tuple[float, float, float, float, int, int], row_min: np.ndarray, col_min: np.ndarray,
+                 all_below: tuple[float, float]) -> tuple[int, np.ndarray, np.ndarray]:
+    """The bookkeeping of ``HeightField.depth`` between the motion test and the compiled pass, in the same float64
+    operations in the same order (no contraction into fused multiply-adds), for a field read by the cell filter.
+
+    ``grid`` = (x0_m, y0_m, pitch_x_m, pitch_y_m, sub, n_cols, n_rows) of the FineGrid; ``field`` = (lo_x, lo_y,
+    hi_x, hi_y, f0, g0) of the stored window; ``all_below`` = (rows_all_below, cols_all_below).
+    Returns (status, ints, floats): status 0 when nothing can indent the gel (valid, no part), 2 when D or e is
+    not finite (the Python bookkeeping then runs, and fails, as it did), 1 otherwise with
+    ints = (i0, i1, j0, j1, ra, rb, ca, cb) and floats = (u0, u1, v0, v1, x_c, y_c, a_x, a_y, plane_top).
+    """
+    ints = np.zeros(8, np.int64)
+    floats = np.zeros(9, np.float64)
+    if not (np.all(np.isfinite(d)) and np.all(np.isfinite(e))):
+        return 2, ints, floats
+    d00, d01, d10, d11, d20, d21 = d[0, 0], d[0, 1], d[1, 0], d[1, 1], d[2, 0], d[2, 1]
+    e0, e1, e2 = e[0], e[1], e[2]
+    x0_m, y0_m, px, py, s, n_cols, n_rows = grid
+    lo_x, lo_y, hi_x, hi_y, f0, g0 = field
+    # where the stored window lands now: its corners (lo, lo), (lo, hi), (hi, lo), (hi, hi) moved
+    nx0 = (lo_x - e0) * d00 + (lo_y - e1) * d10
+    nx1 = (lo_x - e0) * d00 + (hi_y - e1) * d10
+    nx2 = (hi_x - e0) * d00 + (lo_y - e1) * d10
+    nx3 = (hi_x - e0) * d00 + (hi_y - e1) * d10
+    ny0 = (lo_x - e0) * d01 + (lo_y - e1) * d11
+    ny1 = (lo_x - e0) * d01 + (hi_y - e1) * d11
+    ny2 = (hi_x - e0) * d01 + (lo_y - e1) * d11
+    ny3 = (hi_x - e0) * d01 + (hi_y - e1) * d11
+    f_lo = max(math.floor((min(min(nx0, nx1), min(nx2, nx3)) - x0_m) / px), 0)
+    f_hi = min(math.ceil((max(max(nx0, nx1), max(nx2, nx3)) - x0_m) / px) + 1, n_cols * s)
+    g_lo = max(math.floor((min(min(ny0, ny1), min(ny2, ny3)) - y0_m) / py), 0)
+    g_hi = min(math.ceil((max(max(ny0, ny1), max(ny2, ny3)) - y0_m) / py) + 1, n_rows * s)
+    j0, j1 = max(0, f_lo // s), min(n_cols, -(-f_hi // s))
+    i0, i1 = max(0, g_lo // s), min(n_rows, -(-g_hi // s))
+    if j1 <= j0 or i1 <= i0:
+        return 0, ints, floats
+    a_x = d20 * d00 + d21 * d01
+    a_y = d20 * d10 + d21 * d11
+    plane_top = abs(a_x) * max(abs(lo_x - e0), abs(hi_x - e0)) + abs(a_y) * max(abs(lo_y - e1), abs(hi_y - e1)) + e2
+    # the rows and columns whose lowest stored height is below the plane's top (NumPy's float32 comparison of
+    # ``_reaching``), widened by a cell
+    if plane_top > all_below[0]:
+        ra, rb = 0, row_min.shape[0]
+    else:
+        first, end = below_span(row_min, np.float32(plane_top))
+        if end == 0:
+            return 0, ints, floats
+        ra, rb = max(0, first - s), min(row_min.shape[0], end + s)
+    if plane_top > all_below[1]:
+        ca, cb = 0, col_min.shape[0]
+    else:
+        first, end = below_span(col_min, np.float32(plane_top))
+        if end == 0:
+            return 0, ints, floats
+        ca, cb = max(0, first - s), min(col_min.shape[0], end + s)
+    centre = (s - 1) / 2.0
+    sx, sy = s * px, s * py
+    x_c, y_c = x0_m + (j0 * s + centre) * px, y0_m + (i0 * s + centre) * py
+    u0, u1, u2 = d00 * sx / px, d01 * sy / px, (d00 * x_c + d01 * y_c + e0 - x0_m) / px - f0
+    v0, v1, v2 = d10 * sx / py, d11 * sy / py, (d10 * x_c + d11 * y_c + e1 - y0_m) / py - g0
+    reach = s // 2 + 2
+    last_j, last_i = j1 - j0 - 1, i1 - i0 - 1
+    us1, us2, us3 = u2 + u0 * last_j, u2 + u1 * last_i, u2 + u0 * last_j + u1 * last_i
+    vs1, vs2, vs3 = v2 + v0 * last_j, v2 + v1 * last_i, v2 + v0 * last_j + v1 * last_i
+    ca = max(ca, math.floor(min(min(u2, us1), min(us2, us3))) - reach)
+    cb = min(cb, math.floor(max(max(u2, us1), max(us2, us3))) + 1 + reach)
+    ra = max(ra, math.floor(min(min(v2, vs1), min(vs2, vs3))) - reach)
+    rb = min(rb, math.floor(max(max(v2, vs1), max(vs2, vs3))) + 1 + reach)
+    if cb <= ca or rb <= ra:
+        return 0, ints, floats
+    ints[0], ints[1], ints[2], ints[3], ints[4], ints[5], ints[6], ints[7] = i0, i1, j0, j1, ra, rb, ca, cb
+    floats[0], floats[1], floats[2], floats[3] = u0, u1, v0, v1
+    floats[4], floats[5], floats[6], floats[7], floats[8] = x_c, y_c, a_x, a_y, plane_top
+    return 1, ints, floats

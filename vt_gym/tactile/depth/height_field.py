@@ -34,6 +34,7 @@ import numpy as np
 from vt_gym.tactile.depth.field_kernels import (
     BOX_SIZE,
     below_span,
+    field_window,
     plane_indentation,
     plane_indentation_box,
     positive_box,
@@ -151,6 +152,10 @@ class HeightField:
         hi_x, hi_y = lo_x + (w - 1) * grid.pitch_x_m, lo_y + (h - 1) * grid.pitch_y_m
         self._lo_list, self._hi_list = (lo_x, lo_y), (hi_x, hi_y)
         self._box_list = [(x, y) for x in (lo_x, hi_x) for y in (lo_y, hi_y)]
+        # the same numbers for field_kernels.field_window
+        self._grid_params = (grid.x0_m, grid.y0_m, grid.pitch_x_m, grid.pitch_y_m, grid.sub, grid.n_cols,
+                             grid.n_rows)
+        self._field_params = (lo_x, lo_y, hi_x, hi_y, self.f0, self.g0)
         hx, hy = half_extent_m
         self._corner_list = [(sx * hx, sy * hy) for sx in (-1, 1) for sy in (-1, 1)]
 
@@ -191,54 +196,25 @@ class HeightField:
         if self.heights.size == 0:  # nothing of the link was within the margin: still out of contact
             return True, None
         g = self.grid
-        # Plain floats for the bookkeeping (NumPy's per-call cost on 2-vectors would dominate it).
-        (d00, d01, d02), (d10, d11, d12), (d20, d21, d22) = d.tolist()
-        e0, e1, e2 = e.tolist()
-        # Where the stored window lands now (forward map of its corners; the in-plane inverse is D^T), in whole
-        # sample cells on the grid.
-        now_x = [(bx - e0) * d00 + (by - e1) * d10 for bx, by in self._box_list]
-        now_y = [(bx - e0) * d01 + (by - e1) * d11 for bx, by in self._box_list]
         s = g.sub
-        f_lo, f_hi = g.cols_covering(min(now_x), max(now_x))
-        g_lo, g_hi = g.rows_covering(min(now_y), max(now_y))
-        j0, j1 = max(0, f_lo // s), min(g.n_cols, -(-f_hi // s))
-        i0, i1 = max(0, g_lo // s), min(g.n_rows, -(-g_hi // s))
-        if j1 <= j0 or i1 <= i0:
-            return True, None
         px, py = g.pitch_x_m, g.pitch_y_m
-        # The indentation is formed on the stored points (where the heights are exact) and only then moved:
-        # interpolating heights across a ridge wall would shift the wall's zero crossing towards the lower side.
-        # The plane (approach and tilt) is evaluated at each stored point's new position; only the rows and
-        # columns that can reach below it are computed.
-        a_x = d20 * d00 + d21 * d01  # plane slope along old x: [D_zx, D_zy] D_xy^T
-        a_y = d20 * d10 + d21 * d11
-        (lo_x, lo_y), (hi_x, hi_y) = self._lo_list, self._hi_list
-        plane_top = abs(a_x) * max(abs(lo_x - e0), abs(hi_x - e0)) + abs(a_y) * max(
-            abs(lo_y - e1), abs(hi_y - e1)) + e2
-        if self.interpolate_heights:
-            return True, self._sampled_heights(d, e, i0, i1, j0, j1)
-        rows = _reaching(self._row_min, self._rows_all_below, plane_top, s)
-        cols = _reaching(self._col_min, self._cols_all_below, plane_top, s)
-        if rows is None or cols is None:
-            return True, None
-        (ra, rb), (ca, cb) = rows, cols
-        # Destination sample (jj, ii) -> its metres -> old metres -> stored fine index (u, v):
-        # x = sx jj + x_c, y = sy ii + y_c; old = D_xy (x, y) + e; (u, v) = (old - grid origin) / pitch - field start.
-        centre = (s - 1) / 2.0
-        sx, sy = s * px, s * py
-        x_c, y_c = g.x0_m + (j0 * s + centre) * px, g.y0_m + (i0 * s + centre) * py
-        u = [d00 * sx / px, d01 * sy / px, (d00 * x_c + d01 * y_c + e0 - g.x0_m) / px - self.f0]
-        v = [d10 * sx / py, d11 * sy / py, (d10 * x_c + d11 * y_c + e1 - g.y0_m) / py - self.g0]
-        # Only the stored points the bilinear read reaches through the cell filter are formed and filtered: the
-        # samples' two taps each way (one more for the read's fixed-point rounding), plus the filter's reach.
-        reach = s // 2 + 2
-        last_j, last_i = j1 - j0 - 1, i1 - i0 - 1
-        us = [u[2], u[2] + u[0] * last_j, u[2] + u[1] * last_i, u[2] + u[0] * last_j + u[1] * last_i]
-        vs = [v[2], v[2] + v[0] * last_j, v[2] + v[1] * last_i, v[2] + v[0] * last_j + v[1] * last_i]
-        ca, cb = max(ca, math.floor(min(us)) - reach), min(cb, math.floor(max(us)) + 1 + reach)
-        ra, rb = max(ra, math.floor(min(vs)) - reach), min(rb, math.floor(max(vs)) + 1 + reach)
-        if cb <= ca or rb <= ra:
-            return True, None
+        status = 2
+        if not self.interpolate_heights:  # the bookkeeping compiled (field_kernels.field_window), same floats
+            status, ints, floats = field_window(d, e, self._grid_params, self._field_params, self._row_min,
+                                                self._col_min, (self._rows_all_below, self._cols_all_below))
+            if status == 0:
+                return True, None
+        if status == 2:
+            window = self._window(d, e)
+            if window is None or window[0] == "sampled":
+                return True, None if window is None else self._sampled_heights(d, e, *window[1])
+            ints, floats = window[1], window[2]
+        i0, i1, j0, j1, ra, rb, ca, cb = ints.tolist() if isinstance(ints, np.ndarray) else ints
+        u0, u1, v0, v1, x_c, y_c, a_x, a_y, plane_top = floats.tolist() if isinstance(floats, np.ndarray) else floats
+        (d00, d01, _), (d10, d11, _), (_, _, d22) = d.tolist()
+        e0, e1, e2 = e.tolist()
+        u = [u0, u1, 0.0]
+        v = [v0, v1, 0.0]
         # The block sits in a reused buffer inside a zero ring `pad` wide: each sample is the mean over its cell of
         # fine points, so the indentation is box-filtered once (s x s points, the cell; a cell centred just outside
         # the block still averages the points inside it), then read at the samples' old positions (bilinear)
@@ -274,6 +250,61 @@ class HeightField:
         if d22 != 1.0:
             samples *= np.float32(1.0 / d22)
         return True, (i0 + r0, j0 + c0, samples)
+
+    def _window(self, d: np.ndarray, e: np.ndarray) -> tuple | None:
+        """``depth``'s bookkeeping in Python (``field_kernels.field_window`` compiles the same steps): None when
+        nothing can indent the gel, ("sampled", (i0, i1, j0, j1), ()) for a field read at the samples, else
+        ("filtered", (i0, i1, j0, j1, ra, rb, ca, cb), (u0, u1, v0, v1, x_c, y_c, a_x, a_y, plane_top))."""
+        g = self.grid
+        # Plain floats for the bookkeeping (NumPy's per-call cost on 2-vectors would dominate it).
+        (d00, d01, d02), (d10, d11, d12), (d20, d21, d22) = d.tolist()
+        e0, e1, e2 = e.tolist()
+        # Where the stored window lands now (forward map of its corners; the in-plane inverse is D^T), in whole
+        # sample cells on the grid.
+        now_x = [(bx - e0) * d00 + (by - e1) * d10 for bx, by in self._box_list]
+        now_y = [(bx - e0) * d01 + (by - e1) * d11 for bx, by in self._box_list]
+        s = g.sub
+        f_lo, f_hi = g.cols_covering(min(now_x), max(now_x))
+        g_lo, g_hi = g.rows_covering(min(now_y), max(now_y))
+        j0, j1 = max(0, f_lo // s), min(g.n_cols, -(-f_hi // s))
+        i0, i1 = max(0, g_lo // s), min(g.n_rows, -(-g_hi // s))
+        if j1 <= j0 or i1 <= i0:
+            return None
+        px, py = g.pitch_x_m, g.pitch_y_m
+        # The indentation is formed on the stored points (where the heights are exact) and only then moved:
+        # interpolating heights across a ridge wall would shift the wall's zero crossing towards the lower side.
+        # The plane (approach and tilt) is evaluated at each stored point's new position; only the rows and
+        # columns that can reach below it are computed.
+        a_x = d20 * d00 + d21 * d01  # plane slope along old x: [D_zx, D_zy] D_xy^T
+        a_y = d20 * d10 + d21 * d11
+        (lo_x, lo_y), (hi_x, hi_y) = self._lo_list, self._hi_list
+        plane_top = abs(a_x) * max(abs(lo_x - e0), abs(hi_x - e0)) + abs(a_y) * max(
+            abs(lo_y - e1), abs(hi_y - e1)) + e2
+        if self.interpolate_heights:
+            return "sampled", (i0, i1, j0, j1), ()
+        rows = _reaching(self._row_min, self._rows_all_below, plane_top, s)
+        cols = _reaching(self._col_min, self._cols_all_below, plane_top, s)
+        if rows is None or cols is None:
+            return None
+        (ra, rb), (ca, cb) = rows, cols
+        # Destination sample (jj, ii) -> its metres -> old metres -> stored fine index (u, v):
+        # x = sx jj + x_c, y = sy ii + y_c; old = D_xy (x, y) + e; (u, v) = (old - grid origin) / pitch - field start.
+        centre = (s - 1) / 2.0
+        sx, sy = s * px, s * py
+        x_c, y_c = g.x0_m + (j0 * s + centre) * px, g.y0_m + (i0 * s + centre) * py
+        u = [d00 * sx / px, d01 * sy / px, (d00 * x_c + d01 * y_c + e0 - g.x0_m) / px - self.f0]
+        v = [d10 * sx / py, d11 * sy / py, (d10 * x_c + d11 * y_c + e1 - g.y0_m) / py - self.g0]
+        # Only the stored points the bilinear read reaches through the cell filter are formed and filtered: the
+        # samples' two taps each way (one more for the read's fixed-point rounding), plus the filter's reach.
+        reach = s // 2 + 2
+        last_j, last_i = j1 - j0 - 1, i1 - i0 - 1
+        us = [u[2], u[2] + u[0] * last_j, u[2] + u[1] * last_i, u[2] + u[0] * last_j + u[1] * last_i]
+        vs = [v[2], v[2] + v[0] * last_j, v[2] + v[1] * last_i, v[2] + v[0] * last_j + v[1] * last_i]
+        ca, cb = max(ca, math.floor(min(us)) - reach), min(cb, math.floor(max(us)) + 1 + reach)
+        ra, rb = max(ra, math.floor(min(vs)) - reach), min(rb, math.floor(max(vs)) + 1 + reach)
+        if cb <= ca or rb <= ra:
+            return None
+        return "filtered", (i0, i1, j0, j1, ra, rb, ca, cb), (u[0], u[1], v[0], v[1], x_c, y_c, a_x, a_y, plane_top)
 
     def _work(self) -> np.ndarray:
         """The reused float32 buffer of the stored heights' shape plus the zero ring on each side (see ``depth``)."""
