@@ -101,6 +101,36 @@ def _taps(n_px: int, origin_px: int, step: int, n_samples: int) -> tuple[np.ndar
 
 
 @njit(cache=True, nogil=True)
+def _across(delta: np.ndarray, ci: np.ndarray, cw: np.ndarray, n_cols: int) -> np.ndarray:
+    """The sample rows of ``delta`` (h, w, 3) interpolated to ``n_cols`` pixel columns with the taps ``ci``/``cw``
+    of ``_taps``: (h, 3 n_cols), pixel q's channel c at 3 q + c, delta[m] + s (delta[m + 1] - delta[m]) in float32.
+
+    The pixels of one sample cell share their two taps, so each cell's value and difference are read once.
+    """
+    h, w = delta.shape[0], delta.shape[1]
+    across = np.empty((h, 3 * n_cols), np.float32)
+    weight = np.empty(n_cols, np.float32)
+    for q in range(n_cols):
+        weight[q] = np.float32(cw[q])
+    for k in range(h):
+        row, dst = delta[k], across[k]
+        prev = -1
+        a0 = a1 = a2 = b0 = b1 = b2 = np.float32(0.0)
+        for q in range(n_cols):
+            m = ci[q]
+            if m != prev:
+                m1 = min(m + 1, w - 1)
+                a0, a1, a2 = row[m, 0], row[m, 1], row[m, 2]
+                b0, b1, b2 = row[m1, 0] - a0, row[m1, 1] - a1, row[m1, 2] - a2
+                prev = m
+            s = weight[q]
+            dst[3 * q] = a0 + s * b0
+            dst[3 * q + 1] = a1 + s * b1
+            dst[3 * q + 2] = a2 + s * b2
+    return across
+
+
+@njit(cache=True, nogil=True)
 def compose(delta: np.ndarray, r0: int, c0: int, step_u: int, step_v: int, rows: tuple[int, int],
             cols: tuple[int, int], background_signed: np.ndarray) -> np.ndarray:
     """The signed-form frame: the background, and inside pixel rows/cols [a, b) x [e, f) the background plus the
@@ -116,14 +146,7 @@ def compose(delta: np.ndarray, r0: int, c0: int, step_u: int, step_v: int, rows:
     h, w = delta.shape[0], delta.shape[1]
     ri, rw = _taps(b - a, a - r0, step_v, h)
     ci, cw = _taps(f - e, e - c0, step_u, w)
-    n = (f - e) * 3
-    across = np.empty((h, n), np.float32)  # sample rows interpolated to the pixel columns
-    for k in range(h):
-        for q in range(f - e):
-            m, s = ci[q], np.float32(cw[q])
-            m1 = min(m + 1, w - 1)
-            for c in range(3):
-                across[k, 3 * q + c] = delta[k, m, c] + s * (delta[k, m1, c] - delta[k, m, c])
+    across = _across(delta, ci, cw, f - e)  # sample rows interpolated to the pixel columns
     # A pixel whose four taps are all zero is rint(0) + background, which the copy already holds: per sample row
     # the columns [first, last] holding a change, and per sample column m the pixel columns [q_from[m], q_to[m])
     # whose taps reach it (taps are monotonic in the pixel column).
@@ -187,14 +210,7 @@ def compose_noisy(delta: np.ndarray, r0: int, c0: int, step_u: int, step_v: int,
     h, w = delta.shape[0], delta.shape[1]
     ri, rw = _taps(b - a, a - r0, step_v, h)
     ci, cw = _taps(f - e, e - c0, step_u, w)
-    n = (f - e) * 3
-    across = np.empty((h, n), np.float32)  # sample rows interpolated to the pixel columns (as in compose)
-    for k in range(h):
-        for q in range(f - e):
-            m, s = ci[q], np.float32(cw[q])
-            m1 = min(m + 1, w - 1)
-            for c in range(3):
-                across[k, 3 * q + c] = delta[k, m, c] + s * (delta[k, m1, c] - delta[k, m, c])
+    across = _across(delta, ci, cw, f - e)  # sample rows interpolated to the pixel columns
     first = np.full(h, w, np.int64)
     last = np.full(h, -1, np.int64)
     for k in range(h):
