@@ -27,17 +27,3 @@ def add_noise(signed: np.ndarray, bank: np.ndarray, dy: int, dx: int) -> np.ndar
             v = min(max(np.int32(a[x]) + np.int32(n[x]), -128), 127)
             o[x] = np.uint8(v + 128)
     return out
-
-
-@njit(cache=True, nogil=True)
-def same_values(a: np.ndarray, b: np.ndarray) -> bool:
-    """``np.array_equal(a, b)`` for two float32 2-D arrays of one shape (values compared, so 0.0 == -0.0 and NaN
-    differs from everything), stopping at the first difference: a frame asks whether its indentation repeats
-    the last one's, and NumPy's comparison, reduction and call cost several microseconds."""
-    h, w = a.shape
-    for i in range(h):
-        ra, rb = a[i], b[i]
-        for j in range(w):
-            if not ra[j] == rb[j]:
-                return False
-    return True

@@ -12,8 +12,8 @@ import numpy as np
 from vt_gym.sim.client import BulletClient
 from vt_gym.tactile.config import DigitConfig
 from vt_gym.tactile.geometry import GelGeometry
-from vt_gym.tactile.noise_add import same_values
 from vt_gym.tactile.optics import DigitOptics, NoiseBank
+from vt_gym.tactile.repeat_check import same_values
 
 _MIN_SIZE_PX, _MAX_SIZE_PX = 8, 2048
 # Optics are pure and read-only given (size, config): shared by sensors (the env builds two per reset).
