@@ -101,6 +101,36 @@ def _taps(n_px: int, origin_px: int, step: int, n_samples: int) -> tuple[np.ndar
 
 
 @njit(cache=True, nogil=True)
+def _across(delta: np.ndarray, ci: np.ndarray, cw: np.ndarray, n_cols: int) -> np.ndarray:
+    """The sample rows of ``delta`` (h, w, 3) interpolated to ``n_cols`` pixel columns with the taps ``ci``/``cw``
+    of ``_taps``: (h, 3 n_cols), pixel q's channel c at 3 q + c, delta[m] + s (delta[m + 1] - delta[m]) in float32.
+
+    The pixels of one sample cell share their two taps, so each cell's value and difference are read once.
+    """
+    h, w = delta.shape[0], delta.shape[1]
+    across = np.empty((h, 3 * n_cols), np.float32)
+    weight = np.empty(n_cols, np.float32)
+    for q in range(n_cols):
+        weight[q] = np.float32(cw[q])
+    for k in range(h):
+        row, dst = delta[k], across[k]
+        prev = -1
+        a0 = a1 = a2 = b0 = b1 = b2 = np.float32(0.0)
+        for q in range(n_cols):
+            m = ci[q]
+            if m != prev:
+                m1 = min(m + 1, w - 1)
+                a0, a1, a2 = row[m, 0], row[m, 1], row[m, 2]
+                b0, b1, b2 = row[m1, 0] - a0, row[m1, 1] - a1, row[m1, 2] - a2
+                prev = m
+            s = weight[q]
+            dst[3 * q] = a0 + s * b0
+            dst[3 * q + 1] = a1 + s * b1
+            dst[3 * q + 2] = a2 + s * b2
+    return across
+
+
+@njit(cache=True, nogil=True)
 def compose(delta: np.ndarray, r0: int, c0: int, step_u: int, step_v: int, rows: tuple[int, int],
             cols: tuple[int, int], background_signed: np.ndarray) -> np.ndarray:
     """The signed-form frame: the background, and inside pixel rows/cols [a, b) x [e, f) the background plus the
@@ -116,14 +146,7 @@ def compose(delta: np.ndarray, r0: int, c0: int, step_u: int, step_v: int, rows:
     h, w = delta.shape[0], delta.shape[1]
     ri, rw = _taps(b - a, a - r0, step_v, h)
     ci, cw = _taps(f - e, e - c0, step_u, w)
-    n = (f - e) * 3
-    across = np.empty((h, n), np.float32)  # sample rows interpolated to the pixel columns
-    for k in range(h):
-        for q in range(f - e):
-            m, s = ci[q], np.float32(cw[q])
-            m1 = min(m + 1, w - 1)
-            for c in range(3):
-                across[k, 3 * q + c] = delta[k, m, c] + s * (delta[k, m1, c] - delta[k, m, c])
+    across = _across(delta, ci, cw, f - e)  # sample rows interpolated to the pixel columns
     # A pixel whose four taps are all zero is rint(0) + background, which the copy already holds: per sample row
     # the columns [first, last] holding a change, and per sample column m the pixel columns [q_from[m], q_to[m])
     # whose taps reach it (taps are monotonic in the pixel column).
@@ -166,4 +189,75 @@ def compose(delta: np.ndarray, r0: int, c0: int, step_u: int, step_v: int, rows:
             # the background is a whole level: adding it before or after the rounding is the same sum
             v = np.rint(top[x] + t * (bottom[x] - top[x])) + np.float32(bg[x])
             dst[x] = np.int8(min(max(v, lo), hi))
+    return out
+
+
+@njit(cache=True, nogil=True)
+def compose_noisy(delta: np.ndarray, r0: int, c0: int, step_u: int, step_v: int, rows: tuple[int, int],
+                  cols: tuple[int, int], background_signed: np.ndarray, bank: np.ndarray, dy: int,
+                  dx: int) -> np.ndarray:
+    """``noise_add.add_noise(compose(...), bank, dy, dx)`` in one pass over the frame: each output byte is the
+    composed level (saturated to int8 as ``compose`` does) plus its noise entry, saturated to 0..255.
+
+    The two calls copy the background, write the imprint into the copy, then read the copy back to add the noise
+    (three passes over 0.23 MB at 320x240); here the background row and the noise row are read once and the frame
+    is written once.
+    """
+    height, n3 = background_signed.shape[0], background_signed.shape[1] * 3
+    out = np.empty(background_signed.shape, np.uint8)
+    a, b = rows
+    e, f = cols
+    h, w = delta.shape[0], delta.shape[1]
+    ri, rw = _taps(b - a, a - r0, step_v, h)
+    ci, cw = _taps(f - e, e - c0, step_u, w)
+    across = _across(delta, ci, cw, f - e)  # sample rows interpolated to the pixel columns
+    first = np.full(h, w, np.int64)
+    last = np.full(h, -1, np.int64)
+    for k in range(h):
+        src = delta[k]
+        for m in range(w):
+            if src[m, 0] != 0.0 or src[m, 1] != 0.0 or src[m, 2] != 0.0:
+                first[k] = min(first[k], m)
+                last[k] = m
+    n_cols = f - e
+    q_from = np.full(w + 1, n_cols, np.int64)
+    q_to = np.zeros(w + 1, np.int64)
+    for q in range(n_cols - 1, -1, -1):
+        q_from[min(ci[q] + 1, w - 1)] = q
+    for m in range(w - 1, -1, -1):
+        q_from[m] = min(q_from[m], q_from[m + 1])
+    for q in range(n_cols):
+        q_to[ci[q]] = q + 1
+    for m in range(1, w):
+        q_to[m] = max(q_to[m], q_to[m - 1])
+    flat_bg = background_signed.reshape(height, n3)
+    flat_out = out.reshape(height, n3)
+    noise = bank.reshape(bank.shape[0], bank.shape[1] * 3)
+    lo, hi = np.float32(-128.0), np.float32(127.0)
+    for r in range(height):
+        src, dst, nz = flat_bg[r], flat_out[r], noise[r + dy, 3 * dx:3 * dx + n3]
+        x0 = x1 = 0  # the imprint's interleaved columns [x0, x1) in this row (none: the background)
+        p = r - a
+        if 0 <= p < b - a:
+            k = ri[p]
+            k1 = min(k + 1, h - 1)
+            m_hi = max(last[k], last[k1])
+            if m_hi >= 0:
+                x0, x1 = 3 * e + 3 * q_from[min(first[k], first[k1])], 3 * e + 3 * q_to[m_hi]
+                x1 = max(x0, x1)
+        for x in range(x0):
+            dst[x] = np.uint8(min(max(np.int32(src[x]) + np.int32(nz[x]), -128), 127) + 128)
+        if x1 > x0:
+            k, t = ri[p], np.float32(rw[p])
+            k1 = min(k + 1, h - 1)
+            # slices indexed by the bare loop variable (an offset index keeps numba's negative-index check)
+            top, bottom = across[k, x0 - 3 * e:x1 - 3 * e], across[k1, x0 - 3 * e:x1 - 3 * e]
+            bg, part, nzp = src[x0:x1], dst[x0:x1], nz[x0:x1]
+            for x in range(x1 - x0):
+                v = np.rint(top[x] + t * (bottom[x] - top[x])) + np.float32(bg[x])
+                level = np.int32(np.int8(min(max(v, lo), hi)))
+                part[x] = np.uint8(min(max(level + np.int32(nzp[x]), -128), 127) + 128)
+        tail_src, tail_dst, tail_nz = src[x1:], dst[x1:], nz[x1:]
+        for x in range(n3 - x1):
+            tail_dst[x] = np.uint8(min(max(np.int32(tail_src[x]) + np.int32(tail_nz[x]), -128), 127) + 128)
     return out

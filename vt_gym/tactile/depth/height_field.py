@@ -31,7 +31,14 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from vt_gym.tactile.depth.field_kernels import plane_indentation
+from vt_gym.tactile.depth.field_kernels import (
+    BOX_SIZE,
+    below_span,
+    field_window,
+    plane_indentation,
+    plane_indentation_box,
+    positive_box,
+)
 
 # Stored window: the sensing area plus this border, so a link may slide this far before the field is rebuilt.
 # Rays cost more per point than the NumPy primitives, so ray fields store a wider border (fewer rebuilds).
@@ -44,6 +51,7 @@ FIELD_MARGIN_M = 1.5e-3
 # |z| x tilt, 30 um (0.4 px at QVGA) for a point 0.5 mm deep in the gel, 0.12 mm for one 2 mm deep. A held plug
 # rocks by a few hundredths of a radian within a few frames; a tighter bound rebuilds nearly every frame.
 FIELD_MAX_TILT_RAD = 6e-2
+_NO_RING = np.zeros((0, 0), np.float32)
 
 
 @dataclass(frozen=True)
@@ -70,13 +78,13 @@ class FineGrid:
 
     def cols_covering(self, lo_m: float, hi_m: float, border: int = 0) -> tuple[int, int]:
         """Fine column range [a, b) covering x in [lo, hi], at most ``border`` fine points outside the grid."""
-        a = int(np.floor((lo_m - self.x0_m) / self.pitch_x_m))
-        b = int(np.ceil((hi_m - self.x0_m) / self.pitch_x_m)) + 1
+        a = math.floor((lo_m - self.x0_m) / self.pitch_x_m)
+        b = math.ceil((hi_m - self.x0_m) / self.pitch_x_m) + 1
         return max(a, -border), min(b, self.n_cols * self.sub + border)
 
     def rows_covering(self, lo_m: float, hi_m: float, border: int = 0) -> tuple[int, int]:
-        a = int(np.floor((lo_m - self.y0_m) / self.pitch_y_m))
-        b = int(np.ceil((hi_m - self.y0_m) / self.pitch_y_m)) + 1
+        a = math.floor((lo_m - self.y0_m) / self.pitch_y_m)
+        b = math.ceil((hi_m - self.y0_m) / self.pitch_y_m) + 1
         return max(a, -border), min(b, self.n_rows * self.sub + border)
 
     def stored_window(
@@ -144,6 +152,10 @@ class HeightField:
         hi_x, hi_y = lo_x + (w - 1) * grid.pitch_x_m, lo_y + (h - 1) * grid.pitch_y_m
         self._lo_list, self._hi_list = (lo_x, lo_y), (hi_x, hi_y)
         self._box_list = [(x, y) for x in (lo_x, hi_x) for y in (lo_y, hi_y)]
+        # the same numbers for field_kernels.field_window
+        self._grid_params = (grid.x0_m, grid.y0_m, grid.pitch_x_m, grid.pitch_y_m, grid.sub, grid.n_cols,
+                             grid.n_rows)
+        self._field_params = (lo_x, lo_y, hi_x, hi_y, self.f0, self.g0)
         hx, hy = half_extent_m
         self._corner_list = [(sx * hx, sy * hy) for sx in (-1, 1) for sy in (-1, 1)]
 
@@ -184,6 +196,66 @@ class HeightField:
         if self.heights.size == 0:  # nothing of the link was within the margin: still out of contact
             return True, None
         g = self.grid
+        s = g.sub
+        px, py = g.pitch_x_m, g.pitch_y_m
+        status = 2
+        if not self.interpolate_heights:  # the bookkeeping compiled (field_kernels.field_window), same floats
+            status, ints, floats = field_window(d, e, self._grid_params, self._field_params, self._row_min,
+                                                self._col_min, (self._rows_all_below, self._cols_all_below))
+            if status == 0:
+                return True, None
+        if status == 2:
+            window = self._window(d, e)
+            if window is None or window[0] == "sampled":
+                return True, None if window is None else self._sampled_heights(d, e, *window[1])
+            ints, floats = window[1], window[2]
+        i0, i1, j0, j1, ra, rb, ca, cb = ints.tolist() if isinstance(ints, np.ndarray) else ints
+        u0, u1, v0, v1, x_c, y_c, a_x, a_y, plane_top = floats.tolist() if isinstance(floats, np.ndarray) else floats
+        (d00, d01, _), (d10, d11, _), (_, _, d22) = d.tolist()
+        e0, e1, e2 = e.tolist()
+        u = [u0, u1, 0.0]
+        v = [v0, v1, 0.0]
+        # The block sits in a reused buffer inside a zero ring `pad` wide: each sample is the mean over its cell of
+        # fine points, so the indentation is box-filtered once (s x s points, the cell; a cell centred just outside
+        # the block still averages the points inside it), then read at the samples' old positions (bilinear)
+        # instead of moving every point.
+        pad = self._ring_px
+        # (plane - Z0) / D_zz clipped to [0, T] is (plane - Z0) clipped to [0, T D_zz], divided by D_zz after the
+        # (linear) filter and warp: on the samples, 25 times fewer points. The plane at the stored points is
+        # x_term[col] + y_term[row]; one compiled pass writes the block and its ring (see field_kernels).
+        top = self.thickness_m * d22
+        plane = (e0, e1, e2, a_x, a_y)
+        top_m = top if plane_top - self._lowest > top else math.inf
+        # One compiled pass when its float64 sums are exact (then it equals OpenCV's blur to the bit), else the
+        # indentation and OpenCV's box filter.
+        ring = plane_indentation_box(self.heights, self._x_m, self._y_m, (ra, rb), (ca, cb), plane, top_m,
+                                     pad) if s == BOX_SIZE else _NO_RING
+        if ring.size == 0:
+            work = self._work()
+            plane_indentation(self.heights, self._x_m, self._y_m, (ra, rb), (ca, cb), plane, top_m, work, pad)
+            ring = work[ra:rb + 2 * pad, ca:cb + 2 * pad]
+            cv2.blur(ring, (s, s), dst=ring, borderType=cv2.BORDER_CONSTANT)
+        ra, ca = ra - pad, ca - pad
+        # in the computed block (which starts at stored point (ra, ca))
+        u[2] = (d00 * x_c + d01 * y_c + e0 - g.x0_m) / px - (self.f0 + ca)
+        v[2] = (d10 * x_c + d11 * y_c + e1 - g.y0_m) / py - (self.g0 + ra)
+        samples = cv2.warpAffine(ring, np.array([u, v]), (j1 - j0, i1 - i0),
+                                 flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT,
+                                 borderValue=0.0)
+        # Crop to the samples that indent (one compare and OpenCV's bounding box of the non-zero mask).
+        c0, r0, cw, rh = positive_box(samples)
+        if cw == 0:
+            return True, None
+        samples = np.ascontiguousarray(samples[r0:r0 + rh, c0:c0 + cw])
+        if d22 != 1.0:
+            samples *= np.float32(1.0 / d22)
+        return True, (i0 + r0, j0 + c0, samples)
+
+    def _window(self, d: np.ndarray, e: np.ndarray) -> tuple | None:
+        """``depth``'s bookkeeping in Python (``field_kernels.field_window`` compiles the same steps): None when
+        nothing can indent the gel, ("sampled", (i0, i1, j0, j1), ()) for a field read at the samples, else
+        ("filtered", (i0, i1, j0, j1, ra, rb, ca, cb), (u0, u1, v0, v1, x_c, y_c, a_x, a_y, plane_top))."""
+        g = self.grid
         # Plain floats for the bookkeeping (NumPy's per-call cost on 2-vectors would dominate it).
         (d00, d01, d02), (d10, d11, d12), (d20, d21, d22) = d.tolist()
         e0, e1, e2 = e.tolist()
@@ -197,7 +269,7 @@ class HeightField:
         j0, j1 = max(0, f_lo // s), min(g.n_cols, -(-f_hi // s))
         i0, i1 = max(0, g_lo // s), min(g.n_rows, -(-g_hi // s))
         if j1 <= j0 or i1 <= i0:
-            return True, None
+            return None
         px, py = g.pitch_x_m, g.pitch_y_m
         # The indentation is formed on the stored points (where the heights are exact) and only then moved:
         # interpolating heights across a ridge wall would shift the wall's zero crossing towards the lower side.
@@ -209,11 +281,11 @@ class HeightField:
         plane_top = abs(a_x) * max(abs(lo_x - e0), abs(hi_x - e0)) + abs(a_y) * max(
             abs(lo_y - e1), abs(hi_y - e1)) + e2
         if self.interpolate_heights:
-            return True, self._sampled_heights(d, e, i0, i1, j0, j1)
+            return "sampled", (i0, i1, j0, j1), ()
         rows = _reaching(self._row_min, self._rows_all_below, plane_top, s)
         cols = _reaching(self._col_min, self._cols_all_below, plane_top, s)
         if rows is None or cols is None:
-            return True, None
+            return None
         (ra, rb), (ca, cb) = rows, cols
         # Destination sample (jj, ii) -> its metres -> old metres -> stored fine index (u, v):
         # x = sx jj + x_c, y = sy ii + y_c; old = D_xy (x, y) + e; (u, v) = (old - grid origin) / pitch - field start.
@@ -231,36 +303,8 @@ class HeightField:
         ca, cb = max(ca, math.floor(min(us)) - reach), min(cb, math.floor(max(us)) + 1 + reach)
         ra, rb = max(ra, math.floor(min(vs)) - reach), min(rb, math.floor(max(vs)) + 1 + reach)
         if cb <= ca or rb <= ra:
-            return True, None
-        # The block sits in a reused buffer inside a zero ring `pad` wide: each sample is the mean over its cell of
-        # fine points, so the indentation is box-filtered once (s x s points, the cell; a cell centred just outside
-        # the block still averages the points inside it), then read at the samples' old positions (bilinear)
-        # instead of moving every point.
-        pad = self._ring_px
-        # (plane - Z0) / D_zz clipped to [0, T] is (plane - Z0) clipped to [0, T D_zz], divided by D_zz after the
-        # (linear) filter and warp: on the samples, 25 times fewer points. The plane at the stored points is
-        # x_term[col] + y_term[row]; one compiled pass writes the block and its ring (see field_kernels).
-        top = self.thickness_m * d22
-        work = self._work()
-        plane_indentation(self.heights, self._x_m, self._y_m, (ra, rb), (ca, cb), (e0, e1, e2, a_x, a_y),
-                          top if plane_top - self._lowest > top else math.inf, work, pad)
-        ring = work[ra:rb + 2 * pad, ca:cb + 2 * pad]
-        cv2.blur(ring, (s, s), dst=ring, borderType=cv2.BORDER_CONSTANT)
-        ra, ca = ra - pad, ca - pad
-        # in the computed block (which starts at stored point (ra, ca))
-        u[2] = (d00 * x_c + d01 * y_c + e0 - g.x0_m) / px - (self.f0 + ca)
-        v[2] = (d10 * x_c + d11 * y_c + e1 - g.y0_m) / py - (self.g0 + ra)
-        samples = cv2.warpAffine(ring, np.array([u, v]), (j1 - j0, i1 - i0),
-                                 flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT,
-                                 borderValue=0.0)
-        # Crop to the samples that indent (one compare and OpenCV's bounding box of the non-zero mask).
-        c0, r0, cw, rh = cv2.boundingRect((samples > 0.0).view(np.uint8))
-        if cw == 0:
-            return True, None
-        samples = np.ascontiguousarray(samples[r0:r0 + rh, c0:c0 + cw])
-        if d22 != 1.0:
-            samples *= np.float32(1.0 / d22)
-        return True, (i0 + r0, j0 + c0, samples)
+            return None
+        return "filtered", (i0, i1, j0, j1, ra, rb, ca, cb), (u[0], u[1], v[0], v[1], x_c, y_c, a_x, a_y, plane_top)
 
     def _work(self) -> np.ndarray:
         """The reused float32 buffer of the stored heights' shape plus the zero ring on each side (see ``depth``)."""
@@ -300,7 +344,8 @@ def _reaching(mins: np.ndarray, all_below: float, plane_top: float, margin: int)
     object), without a pass over ``mins``."""
     if plane_top > all_below:
         return 0, len(mins)
-    idx = np.flatnonzero(mins < plane_top)
-    if idx.size == 0:
+    # NumPy compares a float32 array with a Python float in float32, with a NumPy float64 in float64
+    first, end = below_span(mins, np.float32(plane_top) if type(plane_top) is float else np.float64(plane_top))
+    if end == 0:
         return None
-    return max(0, int(idx[0]) - margin), min(len(mins), int(idx[-1]) + 1 + margin)
+    return max(0, first - margin), min(len(mins), end + margin)
