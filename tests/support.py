@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import pytest
 
 import vt_gym  # noqa: F401 - registers the env ids
 from vt_gym.evaluation.metrics import episode_metrics
@@ -79,3 +80,23 @@ def assert_reproduces_committed(env_id: str, seed: int, info: dict, policy: Any)
     got = {k: record[k] for k in REPRODUCED_FIELDS}
     want = {k: row[k] for k in REPRODUCED_FIELDS}
     assert got == want, {k: (got[k], want[k]) for k in REPRODUCED_FIELDS if got[k] != want[k]}
+
+
+def simd_features() -> tuple[str, ...]:
+    """The vector instruction sets NumPy dispatches to on this CPU (AVX*, FMA*). BLAS kernels and OpenCV's SIMD paths
+    pick their code by them, and floating-point results can differ in the last bit from one set to another."""
+    try:
+        from numpy._core._multiarray_umath import __cpu_features__ as features
+    except ImportError:  # NumPy < 2
+        from numpy.core._multiarray_umath import __cpu_features__ as features
+    return tuple(sorted(k for k, on in features.items() if on and k.startswith(("AVX", "FMA"))))
+
+
+# The instruction sets of the CPU the committed frame hashes were computed on (the project's 2-core AMD EPYC VM).
+# Bit identity with frames computed before a change is only defined on such a CPU; elsewhere those tests are skipped
+# (every other test, the determinism tests and the committed-episode checks included, still runs).
+HASHED_ON_SIMD = ("AVX", "AVX2", "FMA3")
+bit_identical_here = pytest.mark.skipif(
+    simd_features() != HASHED_ON_SIMD,
+    reason=f"frame hashes computed on a CPU with {HASHED_ON_SIMD}, this one has {simd_features()}",
+)

@@ -13,7 +13,7 @@ import sys
 
 import gymnasium as gym
 import pytest
-from support import RIGID_IDS
+from support import RIGID_IDS, bit_identical_here
 
 import vt_gym  # noqa: F401
 from vt_gym.evaluation.rollout import Recorder, Rollout
@@ -62,6 +62,7 @@ def explore_frames_sha256(env_id: str, steps: int = STEPS, seed: int = 0) -> str
         env.close()
 
 
+@bit_identical_here
 @pytest.mark.parametrize("env_id", RIGID_IDS)
 def test_exploring_frames_are_bit_identical_to_the_committed_ones(env_id: str) -> None:
     assert explore_frames_sha256(env_id) == EXPECTED_SHA256[env_id]

@@ -8,7 +8,7 @@ import hashlib
 import gymnasium as gym
 import numpy as np
 import pytest
-from support import SMALL_TACTILE
+from support import SMALL_TACTILE, bit_identical_here
 
 import vt_gym  # noqa: F401
 from vt_gym.bench.optics_bench import HALF_SIZE_M, Bench, ridge_contrast, saturated_percent
@@ -22,6 +22,7 @@ from vt_gym.tactile.profiles import PROFILES_ENV
 DEFAULT_FRAMES_SHA256 = "85577f0e5a643298dbee0228accee06c3787c326aa03003eb1f47d5fd725802f"
 
 
+@bit_identical_here
 def test_default_frames_are_bit_identical_to_before():
     cfg = DigitConfig()
     grid = ImageGrid.build(320, 240, cfg)
