@@ -18,6 +18,8 @@ $(STAMP): pyproject.toml
 	# torch first, pinned to the CPU build on this machine's disk, so stable-baselines3 never pulls a CUDA build
 	$(BIN)/pip install --quiet torch==2.13.0
 	$(BIN)/pip install --quiet -e '.[rl,plots,ray,dev]'
+	# the DIGIT, detector and fruit kernels compiled once into numba's on-disk cache (~20 s), not by every process
+	$(BIN)/vt-gym warmup
 	touch $(STAMP)
 
 run: $(STAMP)

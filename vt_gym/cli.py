@@ -270,6 +270,13 @@ def _cmd_tactile_strip(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_warmup(args: argparse.Namespace) -> int:
+    from vt_gym.bench.warmup import warm_up
+
+    print(f"compiled kernels cached ({warm_up():.1f} s of CPU)", file=sys.stderr)
+    return 0
+
+
 def _cmd_docs(args: argparse.Namespace) -> int:
     from vt_gym.reporting.blocks import check, default_root, update
 
@@ -441,6 +448,9 @@ def build_parser() -> argparse.ArgumentParser:
     dc.add_argument("--check", action="store_true", help="only list the generated blocks that differ (exit 1 if any)")
     dc.add_argument("--root", type=Path, help="the checkout (default: the one vt_gym is imported from)")
     dc.set_defaults(func=_cmd_docs)
+    wu = sub.add_parser("warmup", help="compile the numba kernels into their on-disk cache (about 20 s once; make "
+                                       "runs it after installing), so that no episode pays for it")
+    wu.set_defaults(func=_cmd_warmup)
     cli_digit.add_parser(sub)
     return parser
 
