@@ -35,17 +35,26 @@ def _f(value: float | None, digits: int) -> str:
 def speed_env(root: Path) -> str:
     """Whole env steps per task under the exploring policy and the paper's controller, DIGITs off and on."""
     record = _record(root, "env")
+    w = record["workload"]
+    reference = w.get("panda_gym_reference")  # `--panda-gym`: steps/s as a ratio to panda-gym's in the same run
+    ratio_head, ratio_rule = (" x panda-gym |", "---|") if reference else ("", "")
     lines = ["| task | DIGITs | policy | ms/step | resets | ms/reset | env steps/s | RTF | RTF with policy "
-             "| policy ms/step | first reset [s] |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+             f"| policy ms/step | first reset [s] |{ratio_head}", "|---" * 11 + "|" + ratio_rule]
     for r in record["rows"]:
+        ratio = f" {_f(r.get('ratio_to_panda_gym'), 2)} |" if reference else ""
         lines.append(
             f"| {short_task(r['env_id'])} | {'on' if r['tactile'] else 'off'} | {r['policy']} "
             f"| {_f(r['ms_per_step'], 2)} | {r['resets']} | {_f(r['ms_per_reset'], 1)} "
             f"| {_f(r['control_steps_per_s'], 0)} | {_f(r['real_time_factor'], 1)} "
             f"| {_f(r['real_time_factor_with_policy'], 1)} | {_f(r['policy_ms_per_step'], 2)} "
-            f"| {_f(r['first_reset_s'], 3)} |")
-    w = record["workload"]
+            f"| {_f(r['first_reset_s'], 3)} |{ratio}")
     lines += ["", f"{w['simulated_s_per_run']:g} simulated s per row, {w['repeat']} run(s). {provenance(record)}"]
+    if reference:
+        rates = ", ".join(f"{run['control_steps_per_s']:.0f}" for run in reference)
+        overall = sum(r["steps"] for r in reference) / sum(r["step_s"] + r["reset_s"] for r in reference)
+        lines.append(f"panda-gym's PandaPickAndPlace-v3 under random actions (resets counted, no images), in the "
+                     f"same run before and after the tasks: {rates} steps/s, {overall:.0f} over both; x panda-gym = "
+                     "the row's env steps/s over that.")
     return "\n".join(lines)
 
 
