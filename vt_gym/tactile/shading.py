@@ -131,6 +131,33 @@ def _across(delta: np.ndarray, ci: np.ndarray, cw: np.ndarray, n_cols: int) -> n
 
 
 @njit(cache=True, nogil=True)
+def _reach(delta: np.ndarray, ci: np.ndarray, n_cols: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Where the colour change ``delta`` (h, w, 3) reaches the pixels: per sample row the columns [first, last]
+    holding a change, and per sample column m the pixel columns [q_from[m], q_to[m]) whose taps (``ci``, lower tap
+    per pixel column, monotonic) reach it. Pixels outside keep the background."""
+    h, w = delta.shape[0], delta.shape[1]
+    first = np.full(h, w, np.int64)
+    last = np.full(h, -1, np.int64)
+    for k in range(h):
+        src = delta[k]
+        for m in range(w):
+            if src[m, 0] != 0.0 or src[m, 1] != 0.0 or src[m, 2] != 0.0:
+                first[k] = min(first[k], m)
+                last[k] = m
+    q_from = np.full(w + 1, n_cols, np.int64)  # first pixel column whose upper tap is >= m
+    q_to = np.zeros(w + 1, np.int64)  # one past the last pixel column whose lower tap is <= m
+    for q in range(n_cols - 1, -1, -1):
+        q_from[min(ci[q] + 1, w - 1)] = q
+    for m in range(w - 1, -1, -1):
+        q_from[m] = min(q_from[m], q_from[m + 1])
+    for q in range(n_cols):
+        q_to[ci[q]] = q + 1
+    for m in range(1, w):
+        q_to[m] = max(q_to[m], q_to[m - 1])
+    return first, last, q_from, q_to
+
+
+@njit(cache=True, nogil=True)
 def compose(delta: np.ndarray, r0: int, c0: int, step_u: int, step_v: int, rows: tuple[int, int],
             cols: tuple[int, int], background_signed: np.ndarray) -> np.ndarray:
     """The signed-form frame: the background, and inside pixel rows/cols [a, b) x [e, f) the background plus the
@@ -147,28 +174,8 @@ def compose(delta: np.ndarray, r0: int, c0: int, step_u: int, step_v: int, rows:
     ri, rw = _taps(b - a, a - r0, step_v, h)
     ci, cw = _taps(f - e, e - c0, step_u, w)
     across = _across(delta, ci, cw, f - e)  # sample rows interpolated to the pixel columns
-    # A pixel whose four taps are all zero is rint(0) + background, which the copy already holds: per sample row
-    # the columns [first, last] holding a change, and per sample column m the pixel columns [q_from[m], q_to[m])
-    # whose taps reach it (taps are monotonic in the pixel column).
-    first = np.full(h, w, np.int64)
-    last = np.full(h, -1, np.int64)
-    for k in range(h):
-        src = delta[k]
-        for m in range(w):
-            if src[m, 0] != 0.0 or src[m, 1] != 0.0 or src[m, 2] != 0.0:
-                first[k] = min(first[k], m)
-                last[k] = m
-    n_cols = f - e
-    q_from = np.full(w + 1, n_cols, np.int64)  # first pixel column whose upper tap is >= m
-    q_to = np.zeros(w + 1, np.int64)  # one past the last pixel column whose lower tap is <= m
-    for q in range(n_cols - 1, -1, -1):
-        q_from[min(ci[q] + 1, w - 1)] = q
-    for m in range(w - 1, -1, -1):
-        q_from[m] = min(q_from[m], q_from[m + 1])
-    for q in range(n_cols):
-        q_to[ci[q]] = q + 1
-    for m in range(1, w):
-        q_to[m] = max(q_to[m], q_to[m - 1])
+    # A pixel whose four taps are all zero is rint(0) + background, which the copy already holds
+    first, last, q_from, q_to = _reach(delta, ci, f - e)
     flat_bg = background_signed.reshape(background_signed.shape[0], -1)
     flat_out = out.reshape(out.shape[0], -1)
     lo, hi = np.float32(-128.0), np.float32(127.0)
@@ -211,25 +218,7 @@ def compose_noisy(delta: np.ndarray, r0: int, c0: int, step_u: int, step_v: int,
     ri, rw = _taps(b - a, a - r0, step_v, h)
     ci, cw = _taps(f - e, e - c0, step_u, w)
     across = _across(delta, ci, cw, f - e)  # sample rows interpolated to the pixel columns
-    first = np.full(h, w, np.int64)
-    last = np.full(h, -1, np.int64)
-    for k in range(h):
-        src = delta[k]
-        for m in range(w):
-            if src[m, 0] != 0.0 or src[m, 1] != 0.0 or src[m, 2] != 0.0:
-                first[k] = min(first[k], m)
-                last[k] = m
-    n_cols = f - e
-    q_from = np.full(w + 1, n_cols, np.int64)
-    q_to = np.zeros(w + 1, np.int64)
-    for q in range(n_cols - 1, -1, -1):
-        q_from[min(ci[q] + 1, w - 1)] = q
-    for m in range(w - 1, -1, -1):
-        q_from[m] = min(q_from[m], q_from[m + 1])
-    for q in range(n_cols):
-        q_to[ci[q]] = q + 1
-    for m in range(1, w):
-        q_to[m] = max(q_to[m], q_to[m - 1])
+    first, last, q_from, q_to = _reach(delta, ci, f - e)
     flat_bg = background_signed.reshape(height, n3)
     flat_out = out.reshape(height, n3)
     noise = bank.reshape(bank.shape[0], bank.shape[1] * 3)
