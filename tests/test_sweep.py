@@ -7,6 +7,7 @@ import csv
 from pathlib import Path
 
 import pytest
+from support import SMALL_TACTILE
 
 from vt_gym.cli import main
 from vt_gym.evaluation.runner import evaluate
@@ -31,9 +32,10 @@ def test_points_are_factors_or_values_and_bad_ones_are_named():
 
 @pytest.mark.episode
 def test_sweep_runs_every_point_resumes_and_refuses_other_folders(tmp_path: Path):
-    out = tmp_path / "sweep"
+    out = tmp_path / "sweep"  # small DIGIT images: the sweep's bookkeeping, not the image
     points = parse_points(["friction=0.7,1.0"])
-    first = sweep([GLASS], points, seeds=[100], workers=0, out_dir=out, progress=False)
+    first = sweep([GLASS], points, seeds=[100], workers=0, out_dir=out, progress=False,
+                  env_kwargs=SMALL_TACTILE)
     assert len(first.ran) == 2
     with (out / "sweep.csv").open() as fh:
         rows = list(csv.DictReader(fh))
@@ -42,14 +44,17 @@ def test_sweep_runs_every_point_resumes_and_refuses_other_folders(tmp_path: Path
     assert (out / "sweep.md").is_file() and (out / "sweep.png").stat().st_size > 0
     # x1.0 is the task as it is: the same episode as a plain evaluation of that seed (the csv keeps 6 digits)
     plain = evaluate("baseline", [GLASS], seeds=[100], workers=0, out_dir=tmp_path / "plain", make_plots=False,
-                     progress=False)
+                     progress=False, env_kwargs=SMALL_TACTILE)
     assert float(rows[1]["duration_s_mean"]) == pytest.approx(plain.summary[0]["duration_s_mean"], rel=1e-5)
-    again = sweep([GLASS], points, seeds=[100], workers=0, out_dir=out, progress=False)
+    again = sweep([GLASS], points, seeds=[100], workers=0, out_dir=out, progress=False,
+                  env_kwargs=SMALL_TACTILE)
     assert again.ran == [] and again.rows == first.rows
     with pytest.raises(FileExistsError, match="holds another sweep"):
-        sweep([GLASS], parse_points(["friction=0.5"]), seeds=[100], workers=0, out_dir=out, progress=False)
+        sweep([GLASS], parse_points(["friction=0.5"]), seeds=[100], workers=0, out_dir=out, progress=False,
+              env_kwargs=SMALL_TACTILE)
     with pytest.raises(FileExistsError, match="holds something else"):
-        sweep([GLASS], points, seeds=[100], workers=0, out_dir=tmp_path / "plain", progress=False)
+        sweep([GLASS], points, seeds=[100], workers=0, out_dir=tmp_path / "plain", progress=False,
+              env_kwargs=SMALL_TACTILE)
 
 
 def test_an_unknown_parameter_is_refused_before_anything_is_written(tmp_path: Path, capsys):
