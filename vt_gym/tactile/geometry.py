@@ -38,7 +38,7 @@ from vt_gym.tactile.depth.reuse import PartCache
 from vt_gym.tactile.depth.sampling import GelSamples
 from vt_gym.tactile.depth.shape_sources import ExactLinkSource, ShapeFieldSource
 from vt_gym.tactile.depth.soft_contact import SoftBodySource
-from vt_gym.tactile.depth.source import DepthSource, Part
+from vt_gym.tactile.depth.source import DepthSource, OneBodySource, Part, max_combined
 
 
 @dataclass(frozen=True)
@@ -173,7 +173,8 @@ class GelGeometry:
         imprinted = {b for group in rigid for b in group}
         for body, force in forces.items():
             if force > 0.0 and body not in imprinted:
-                own = [s for s in sources if getattr(s, "body", None) == body and not isinstance(s, SoftBodySource)]
+                own = [s for s in sources
+                       if isinstance(s, OneBodySource) and s.body == body and not isinstance(s, SoftBodySource)]
                 if own:
                     rigid[(body,)] = []
                     rigid_sources[(body,)] = own
@@ -231,8 +232,4 @@ class GelGeometry:
         j0 = max(0, min(q[1] for q in parts) - p)
         i1 = min(ni, max(q[0] + q[2].shape[0] for q in parts) + p)
         j1 = min(nj, max(q[1] + q[2].shape[1] for q in parts) + p)
-        out = np.zeros((i1 - i0, j1 - j0), dtype=np.float32)
-        for pi, pj, g in parts:
-            dst = out[pi - i0:pi - i0 + g.shape[0], pj - j0:pj - j0 + g.shape[1]]
-            np.maximum(dst, g, out=dst)
-        return ContactPatch(depth=out, i0=i0, j0=j0, bodies=bodies)
+        return ContactPatch(depth=max_combined(parts, i0, j0, i1, j1), i0=i0, j0=j0, bodies=bodies)

@@ -34,7 +34,7 @@ import numpy as np
 
 from vt_gym.sim.client import BoundClient
 from vt_gym.sim.gel_law import ElasticLayer
-from vt_gym.tactile.depth.source import Part
+from vt_gym.tactile.depth.source import Part, max_combined
 
 
 @dataclass(frozen=True)
@@ -85,11 +85,7 @@ def merge_parts(parts: Sequence[Part]) -> Part:
     j0 = min(p[1] for p in parts)
     i1 = max(p[0] + p[2].shape[0] for p in parts)
     j1 = max(p[1] + p[2].shape[1] for p in parts)
-    out = np.zeros((i1 - i0, j1 - j0), dtype=np.float32)
-    for pi, pj, g in parts:
-        dst = out[pi - i0:pi - i0 + g.shape[0], pj - j0:pj - j0 + g.shape[1]]
-        np.maximum(dst, g, out=dst)
-    return i0, j0, out
+    return i0, j0, max_combined(parts, i0, j0, i1, j1)
 
 
 class PadForces:

@@ -3,12 +3,23 @@
 from __future__ import annotations
 
 import enum
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 Part = tuple[int, int, np.ndarray]  # (i0, j0, raw indentation (m) of the fine samples [i0:, j0:])
+
+
+def max_combined(parts: Sequence[Part], i0: int, j0: int, i1: int, j1: int) -> np.ndarray:
+    """The parts max-combined into the window of samples [i0, i1) x [j0, j1), zero where none reaches (each part
+    lies inside the window)."""
+    out = np.zeros((i1 - i0, j1 - j0), dtype=np.float32)
+    for pi, pj, g in parts:
+        dst = out[pi - i0:pi - i0 + g.shape[0], pj - j0:pj - j0 + g.shape[1]]
+        np.maximum(dst, g, out=dst)
+    return out
 
 
 @dataclass(frozen=True)
@@ -25,6 +36,13 @@ class DepthSource(Protocol):
     def imprint(self, origin: np.ndarray, rot: np.ndarray) -> Imprint | None:
         """The raw indentation now, the gel frame at world ``origin`` with axes ``rot``; None without contact."""
         ...
+
+
+@runtime_checkable
+class OneBodySource(Protocol):
+    """A depth source that measures one rigid body (the per-frame mesh rays measure several at once)."""
+
+    body: int
 
 
 class SourceKind(enum.Enum):
