@@ -18,6 +18,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from vt_gym.bench.contact_bench import saturated_fraction
 from vt_gym.tactile import press_fields
 from vt_gym.tactile.backgrounds import fit_to_size, read_image
 from vt_gym.tactile.config import DigitConfig, ImageGrid
@@ -62,8 +63,8 @@ class Bench:
 
 
 def saturated_percent(frame: np.ndarray) -> float:
-    """Share of pixels with a channel at 0 or 255 (the issue's measure)."""
-    return 100.0 * float(np.mean(np.any((frame == 0) | (frame == 255), axis=2)))
+    """Share of pixels with a channel at 0 or 255, in percent (the contact bench's measure)."""
+    return 100.0 * saturated_fraction(frame)
 
 
 def ridge_contrast(bench: Bench, depth_m: float) -> float:
