@@ -33,7 +33,7 @@ nav:
   - Tasks and API: tasks.md
   - The simulated robot and physics: robot.md
   - The DIGIT sensor: digit.md
-  - "One gel: the elastic-layer model (opt-in)": gel.md
+  - "One gel: the elastic-layer model": gel.md
   - Detection and the controller: controller.md
   - The grape bunch: bunch.md
   - Evaluation and training: evaluation.md

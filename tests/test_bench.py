@@ -101,3 +101,25 @@ def test_cli_bench_runs_the_baseline_only_where_it_can_see(capsys):
     assert "| off | explore |" in out and "| on | baseline |" in out and "| off | baseline |" not in out
     with pytest.raises(SystemExit, match="--policy baseline needs --tactile on"):
         main([*args[:-1], "off", "--policy", "explore", "baseline"])
+
+
+@pytest.mark.episode
+def test_grip_trace_reports_each_pads_contact_points_and_force(capsys):
+    """``python -m vt_gym.bench.grip_trace``: the smooth plug closed on for 7.5 s (its touch at about 6.2 s); the
+    episode's last line has both pads in contact, with their points and their force."""
+    from vt_gym.bench.grip_trace import main
+
+    assert main(["UnplugSmoothConnector", "0", "max_episode_steps=450", "tactile_width=64", "tactile_height=48"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    last_pads = [line for line in lines if "left/right" in line][-1].split("left/right:")[1].split("points")
+    counts = [int(part.split()[-1]) for part in last_pads[:-1]]
+    forces = [float(part.split()[0]) for part in last_pads[1:]]
+    assert len(counts) == 2 and min(counts) > 0 and min(forces) > 0.0
+    assert lines[-1].startswith("vt_gym/UnplugSmoothConnector-v0 seed 0: 450 steps")
+
+
+def test_grip_trace_refuses_an_assignment_without_a_value():
+    from vt_gym.bench.grip_trace import main
+
+    with pytest.raises(SystemExit, match="expected KEY=VALUE"):
+        main(["UnplugSmoothConnector", "0", "tactile_width"])

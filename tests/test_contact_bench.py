@@ -115,8 +115,10 @@ def test_a_pressed_sphere_is_felt_with_its_force_and_seen_in_the_left_digit():
     (row,) = sphere["rows"]
     assert row["force_n"] == pytest.approx(2.0, rel=0.05)
     assert row["max_depth_m"] > 0 and row["radius_m"] > 0
-    assert row["law_depth_m"] == pytest.approx(law_depth_m(row["force_n"], 0.01, 5e5, 0.003))
-    assert row["law_radius_m"] == pytest.approx(math.sqrt(2 * 0.01 * row["law_depth_m"]))
+    # the 10 mm sphere on the domed gel (R 0.1 m, the default): two paraboloids, 1 / R = 1 / 0.01 + 1 / 0.1
+    pressed_radius = 1.0 / (1.0 / 0.01 + 1.0 / 0.1)
+    assert row["law_depth_m"] == pytest.approx(law_depth_m(row["force_n"], pressed_radius, 5e5, 0.003))
+    assert row["law_radius_m"] == pytest.approx(math.sqrt(2 * pressed_radius * row["law_depth_m"]))
     assert row["depth_ratio"] == pytest.approx(row["max_depth_m"] / row["law_depth_m"])
 
 

@@ -10,7 +10,7 @@ import pybullet
 import pytest
 
 from vt_gym.sim.client import direct_client
-from vt_gym.sim.gel_law import ELASTIC_LAYER, ElasticLayer
+from vt_gym.sim.gel_law import ELASTIC_LAYER, PER_POINT_SPRING, ElasticLayer
 from vt_gym.tactile import DigitSensor
 from vt_gym.tactile.depth.law_imprint import LawImprints, PadForces, overlap_force_offset
 
@@ -241,17 +241,18 @@ def test_a_gel_frame_without_collision_shape_needs_its_pad_link():
     with pytest.raises(ValueError, match="contact_link"):
         DigitSensor(client, finger, 1, gel_model=ELASTIC_LAYER)
     assert DigitSensor(client, finger, 0, gel_model=ELASTIC_LAYER).geometry.law is not None  # the pad itself
-    assert DigitSensor(client, finger, 1).geometry.law is None  # the default path reads no force
+    assert DigitSensor(client, finger, 1, gel_model=PER_POINT_SPRING).geometry.law is None  # reads no force
     client.disconnect()
 
 
-def test_the_default_gel_reads_no_force_and_renders_as_before():
-    """gel_model="per_point_spring" (the default): a contact_link changes nothing, the frame is the overlap's."""
+def test_the_per_point_gel_reads_no_force_and_renders_the_overlap():
+    """gel_model="per_point_spring" (the earlier default): a contact_link changes nothing; the frame is the overlap."""
     from vt_gym.sim.press_scene import press_scene
 
     client, gel, sphere = press_scene("sphere", RADIUS_M)
     client.resetBasePositionAndOrientation(sphere, [0.001, 0.0, RADIUS_M - 4.0e-4], [0, 0, 0, 1])
-    plain, with_link = (DigitSensor(client, gel, -1, seed=3, **kw) for kw in ({}, {"contact_link": -1}))
+    plain, with_link = (DigitSensor(client, gel, -1, seed=3, gel_model=PER_POINT_SPRING, **kw)
+                         for kw in ({}, {"contact_link": -1}))
     frames = [s.render() for s in (plain, with_link)]
     patch = plain.geometry.compute()
     client.disconnect()

@@ -31,4 +31,5 @@ def test_shipped_model_has_its_provenance_and_succeeds(model):
     spec = resolve_policy(str(model))
     for seed in SEEDS:
         result = run_episode(EpisodeJob(meta["env_id"], seed, spec))
-        assert result.record["success"] and not result.record["damaged"], (seed, result.record["outcome"])
+        outcome = {k: result.record.get(k) for k in ("success", "damaged", "damage_cause", "dropped", "truncated")}
+        assert result.record["success"] and not result.record["damaged"], (seed, outcome)

@@ -14,11 +14,20 @@ import pybullet
 import pytest
 from pybullet_utils.bullet_client import BulletClient
 
+from vt_gym.sim.gel_law import PER_POINT_SPRING
 from vt_gym.sim.press_scene import icosphere
 from vt_gym.tactile import DigitConfig, DigitSensor, TactileFrame
 from vt_gym.tactile.depth.primitives import BOX, Shape, box_entry_height_grid, entry_height
 from vt_gym.tactile.depth.ray_sources import dilate
 from vt_gym.tactile.depth.shape_sources import second_difference
+
+
+def overlap_sensor(*args, **kwargs) -> DigitSensor:
+    """A DIGIT on the geometric overlap path (gel_model="per_point_spring"). These tests place bodies in the gel
+    instead of pressing them, so there is no pad force for the default elastic layer to carry; the imprint's shape
+    they check is the same overlap the elastic layer scales to the force (tests/test_law_imprint.py)."""
+    return DigitSensor(*args, **{"gel_model": PER_POINT_SPRING, **kwargs})
+
 
 PX_M = 0.024 / 320  # default pixel pitch at 320x240 (0.075 mm)
 
@@ -179,18 +188,18 @@ def test_config_defaults_and_errors(client):
     assert (cfg.sensing_width_m, cfg.sensing_height_m, cfg.gel_thickness_m, cfg.noise_std) == (0.024, 0.018, 0.003, 7.0)
     gel = Gel(client)
     with pytest.raises(TypeError, match="allowed keys: sensing_width_m"):
-        DigitSensor(client, gel.body, noise_sd=3.0)
+        overlap_sensor(client, gel.body, noise_sd=3.0)
     with pytest.raises(ValueError, match=r"noise_std must be a number in \[0, 30\]"):
-        DigitSensor(client, gel.body, noise_std=-1.0)
+        overlap_sensor(client, gel.body, noise_std=-1.0)
     with pytest.raises(ValueError, match="gel_thickness_m"):
-        DigitSensor(client, gel.body, gel_thickness_m=0.5)
+        overlap_sensor(client, gel.body, gel_thickness_m=0.5)
     with pytest.raises(ValueError, match="light_colors_rgb"):
-        DigitSensor(client, gel.body, light_colors_rgb=((1.0, 0.0, 0.0),))
+        overlap_sensor(client, gel.body, light_colors_rgb=((1.0, 0.0, 0.0),))
     with pytest.raises(ValueError, match=r"width must be an integer number of pixels in \[8, 2048\]"):
-        DigitSensor(client, gel.body, width=4)
+        overlap_sensor(client, gel.body, width=4)
     with pytest.raises(TypeError, match="seed"):
-        DigitSensor(client, gel.body, seed="1")
-    assert DigitSensor(client, gel.body, noise_std=3, light_angles_deg=[0, 120, 240]).config.noise_std == 3
+        overlap_sensor(client, gel.body, seed="1")
+    assert overlap_sensor(client, gel.body, noise_std=3, light_angles_deg=[0, 120, 240]).config.noise_std == 3
 
 
 def test_signed_form_noise_add_is_the_saturated_sum_for_every_level_and_noise():
@@ -278,7 +287,7 @@ def test_no_contact_is_background_plus_temporal_noise(client):
     gel = Gel(client)
     far = sphere(client, 0.008)
     gel.place(far, [0.0, 0.0, 0.0082])  # hovering 0.2 mm above the gel: a candidate, but no contact
-    sensor = DigitSensor(client, gel.body, seed=3)
+    sensor = overlap_sensor(client, gel.body, seed=3)
     frames = [sensor.render() for _ in range(40)]
     assert all(not f.contact and not sensor.last_contact for f in frames)
     assert all(f.depth.dtype == np.float32 and f.depth.shape == (240, 320) and not f.depth.any() for f in frames)
@@ -294,7 +303,7 @@ def test_no_contact_is_background_plus_temporal_noise(client):
     assert abs(corr) < 0.01
     assert 40 < sensor.background.mean() < 215  # room for the noise on both sides of the background
     # A noise-free sensor returns exactly the background.
-    quiet = DigitSensor(client, gel.body, noise_std=0.0)
+    quiet = overlap_sensor(client, gel.body, noise_std=0.0)
     assert np.array_equal(quiet.render().rgb, quiet.background)
 
 
@@ -302,9 +311,9 @@ def test_same_seed_same_frames_other_seed_other_noise(client):
     gel = Gel(client)
     ball = sphere(client, 0.008)
     gel.place(ball, [0.001, 0.0, 0.008 - 0.0008])
-    a = DigitSensor(client, gel.body, seed=11)
-    b = DigitSensor(client, gel.body, seed=11)
-    c = DigitSensor(client, gel.body, seed=12)
+    a = overlap_sensor(client, gel.body, seed=11)
+    b = overlap_sensor(client, gel.body, seed=11)
+    c = overlap_sensor(client, gel.body, seed=12)
     for _ in range(5):
         fa, fb, fc = a.render(), b.render(), c.render()
         assert np.array_equal(fa.rgb, fb.rgb) and np.array_equal(fa.depth, fb.depth)
@@ -326,7 +335,7 @@ def test_sphere_imprint_is_round_centred_and_as_deep_as_the_overlap(client):
     ball = sphere(client, radius)
     x, y = 0.002, -0.0015
     gel.place(ball, [x, y, radius - depth])
-    sensor = DigitSensor(client, gel.body, seed=0)
+    sensor = overlap_sensor(client, gel.body, seed=0)
     frame = sensor.render()
     assert frame.contact and sensor.last_contact and frame.bodies == (ball,)
     u_exp, v_exp = sensor.pixel_of(x, y)
@@ -362,7 +371,7 @@ def test_sphere_imprint_is_round_centred_and_as_deep_as_the_overlap(client):
 def test_deeper_press_gives_a_stronger_imprint(client):
     gel = Gel(client)
     ball = sphere(client, 0.008)
-    sensor = DigitSensor(client, gel.body, seed=1, noise_std=0.0)  # the imprint alone, no noise floor
+    sensor = overlap_sensor(client, gel.body, seed=1, noise_std=0.0)  # the imprint alone, no noise floor
     results = []
     for depth in (0.0002, 0.0005, 0.001, 0.002):
         gel.place(ball, [0.0, 0.0, 0.008 - depth])
@@ -375,7 +384,7 @@ def test_deeper_press_gives_a_stronger_imprint(client):
 def test_sliding_moves_the_imprint_by_the_matching_pixels(client):
     gel = Gel(client)
     ball = sphere(client, 0.008)
-    sensor = DigitSensor(client, gel.body, seed=2)
+    sensor = overlap_sensor(client, gel.body, seed=2)
     gel.place(ball, [-0.003, 0.001, 0.008 - 0.0008])
     u0, v0 = centroid(sensor.render().depth)
     for dx, dy in ((0.003, 0.0), (0.0045, -0.002), (0.000075, 0.0)):
@@ -397,7 +406,7 @@ def test_box_edge_gives_a_straight_edged_imprint(client, angle_deg):
     edge_x = -0.002
     centre = np.array([edge_x + half[0] * math.cos(a), half[0] * math.sin(a), half[2] - 0.0005])
     gel.place(slab, centre, pybullet.getQuaternionFromEuler([0, 0, a]))
-    sensor = DigitSensor(client, gel.body, seed=4)
+    sensor = overlap_sensor(client, gel.body, seed=4)
     frame = sensor.render()
     assert frame.contact
     pressed = frame.depth > 0.00025  # half the indentation
@@ -425,7 +434,7 @@ def test_textured_connector_gives_a_striped_imprint(client, mesh):
     body, ridge_bottom = ridged_connector(client, mesh)
     press = 0.0003  # ridge tops 0.3 mm into the gel, the plate stays 0.1 mm clear of it
     gel.place(body, [0.0002, 0.0, -ridge_bottom - press])
-    sensor = DigitSensor(client, gel.body, seed=5)
+    sensor = overlap_sensor(client, gel.body, seed=5)
     frame = sensor.render()
     assert frame.contact
     profile = frame.depth[60:180].mean(axis=0)  # across the ridges
@@ -454,7 +463,7 @@ def test_capsule_and_cylinder_primitives(client, kind):
     else:
         shape = client.createCollisionShape(pybullet.GEOM_CYLINDER, radius=r, height=length)
     body = client.createMultiBody(0.0, shape, basePosition=[0, 0, 1])
-    sensor = DigitSensor(client, gel.body, seed=6)
+    sensor = overlap_sensor(client, gel.body, seed=6)
     if kind == "cylinder-cap":  # standing on its flat end: a disc of radius r at uniform depth
         gel.place(body, [0.0, 0.0, length / 2 - depth])
         frame = sensor.render()
@@ -484,7 +493,7 @@ def test_mesh_sphere_matches_primitive_sphere(client):
     shape = client.createCollisionShape(pybullet.GEOM_MESH, vertices=(v * radius).tolist(),
                                         indices=f.ravel().tolist(), flags=pybullet.GEOM_FORCE_CONCAVE_TRIMESH)
     mesh = client.createMultiBody(0.0, shape, basePosition=[0, 0, 1.0])
-    sensor = DigitSensor(client, gel.body, seed=7)
+    sensor = overlap_sensor(client, gel.body, seed=7)
     gel.place(prim, [0.001, 0.0005, radius - 0.001])
     a = sensor.render()
     assert sensor.geometry.rays_last_frame == 0
@@ -512,7 +521,7 @@ def test_convex_mesh_hull_matches_primitives(client):
     """A convex mesh (collision = its hull, like the egg) goes through the hull-face path: a box-shaped hull is
     exact, a sphere-shaped one agrees with the primitive sphere within its facets."""
     gel = Gel(client)
-    sensor = DigitSensor(client, gel.body, seed=0)
+    sensor = overlap_sensor(client, gel.body, seed=0)
     half = np.array([0.02, 0.02, 0.005])
     corners = [[sx * half[0], sy * half[1], sz * half[2]] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
     hull_box = client.createMultiBody(0.0, client.createCollisionShape(pybullet.GEOM_MESH, vertices=corners),
@@ -630,10 +639,10 @@ def test_soft_fem_sphere_imprint_is_much_weaker_than_rigid(tmp_path):
             useNeoHookean=1, NeoHookeanMu=1.0e4, NeoHookeanLambda=4.0e4, NeoHookeanDamping=0.01,
             collisionMargin=0.0005, useSelfCollision=0, frictionCoeff=0.5)
         soft_client.addUserData(ball, "young_modulus_pa", "5e4")
-        soft = DigitSensor(soft_client, soft_gel.body, seed=8)
+        soft = overlap_sensor(soft_client, soft_gel.body, seed=8)
         rigid_ball = sphere(rigid_client, radius)
         rigid_gel.place(rigid_ball, [0.0, 0.0, radius - overlap])
-        rigid = DigitSensor(rigid_client, rigid_gel.body, seed=8)
+        rigid = overlap_sensor(rigid_client, rigid_gel.body, seed=8)
         fs, fr = soft.render(), rigid.render()
         assert fs.contact and fs.bodies == (ball,)
         assert fr.contact and fr.bodies == (rigid_ball,)
@@ -642,8 +651,8 @@ def test_soft_fem_sphere_imprint_is_much_weaker_than_rigid(tmp_path):
         assert 0.02 * overlap < fs.depth.max() <= (overlap + 0.0005) * scale * 1.01
         assert fs.depth.max() < 0.25 * fr.depth.max()
         # The image: noise-free sensors give the imprint alone; the soft one changes the image far less.
-        e_soft = imprint_energy(DigitSensor(soft_client, soft_gel.body, noise_std=0.0))
-        e_rigid = imprint_energy(DigitSensor(rigid_client, rigid_gel.body, noise_std=0.0))
+        e_soft = imprint_energy(overlap_sensor(soft_client, soft_gel.body, noise_std=0.0))
+        e_rigid = imprint_energy(overlap_sensor(rigid_client, rigid_gel.body, noise_std=0.0))
         assert 0 < e_soft < 0.25 * e_rigid
         # Centred where the ball is.
         u, v = centroid(fs.depth)
@@ -663,7 +672,7 @@ def test_young_modulus_user_data_scales_a_rigid_imprint(client):
     a, b = sphere(client, 0.008), sphere(client, 0.008)
     e_gel = DigitConfig().gel_young_modulus_pa
     client.addUserData(b, "young_modulus_pa", str(e_gel))  # as stiff as the gel: half the indentation
-    sensor = DigitSensor(client, gel.body, seed=0)
+    sensor = overlap_sensor(client, gel.body, seed=0)
     gel.place(a, [0.0, 0.0, 0.008 - 0.001])
     full = sensor.render().depth.max()
     client.resetBasePositionAndOrientation(a, [0, 0, 1], [0, 0, 0, 1])
@@ -675,7 +684,7 @@ def test_young_modulus_user_data_scales_a_rigid_imprint(client):
 def test_gel_frame_is_the_link_frame_and_own_body_is_ignored(client):
     gel = Gel(client, position=(0.1, -0.2, 0.3), orientation=pybullet.getQuaternionFromEuler([1.0, 0.4, -0.7]),
               as_link=True)
-    sensor = DigitSensor(client, gel.body, gel.link, seed=0)
+    sensor = overlap_sensor(client, gel.body, gel.link, seed=0)
     assert not sensor.render().contact  # the finger and the pad (own body) are not contacts
     ball = sphere(client, 0.006)
     x, y = -0.004, 0.003
@@ -698,7 +707,7 @@ def test_thin_pad_and_mesh_rays_skip_the_own_body(client):
     gel.body = client.createMultiBody(0.0, finger)
     body, ridge_bottom = ridged_connector(client, mesh=True)
     gel.place(body, [0.0, 0.0, -ridge_bottom - 0.0003])
-    sensor = DigitSensor(client, gel.body, seed=0)
+    sensor = overlap_sensor(client, gel.body, seed=0)
     first = sensor.render()
     rays_first = sensor.geometry.rays_last_frame
     again = sensor.render()
@@ -715,7 +724,7 @@ def test_two_clients_in_one_process_are_independent():
         b1 = sphere(c1, 0.008)
         sphere(c2, 0.008)  # same body id in the other client, left far away
         g1.place(b1, [0.0, 0.0, 0.007])
-        s1, s2 = DigitSensor(c1, g1.body, seed=0), DigitSensor(c2, g2.body, seed=0)
+        s1, s2 = overlap_sensor(c1, g1.body, seed=0), overlap_sensor(c2, g2.body, seed=0)
         for _ in range(3):
             assert s1.render().contact and not s2.render().contact
     finally:
@@ -729,7 +738,7 @@ def test_other_image_sizes(client, size):
     ball = sphere(client, 0.008)
     x, y = 0.003, 0.002
     gel.place(ball, [x, y, 0.008 - 0.001])
-    sensor = DigitSensor(client, gel.body, width=size[0], height=size[1], seed=0)
+    sensor = overlap_sensor(client, gel.body, width=size[0], height=size[1], seed=0)
     frame = sensor.render()
     assert frame.rgb.shape == (size[1], size[0], 3) and frame.depth.shape == (size[1], size[0])
     u, v = centroid(frame.depth)
@@ -750,7 +759,7 @@ def _dbar(frame: np.ndarray, reference: np.ndarray) -> np.ndarray:
 def test_paper_noise_threshold_separates_contact_from_noise(client):
     gel = Gel(client)
     ball = sphere(client, 0.008)
-    sensor = DigitSensor(client, gel.body, seed=21)
+    sensor = overlap_sensor(client, gel.body, seed=21)
     reference = _reference([sensor.render().rgb for _ in range(10)])  # R: N = 10 no-contact frames
     tau_n = float(np.mean([_dbar(sensor.render().rgb, reference).max() for _ in range(100)]))  # K = 100
     assert 0.04 < tau_n < 0.12  # channel-mean of std-7 noise: max over 76800 pixels is about 4.5 sigma
@@ -796,7 +805,7 @@ def test_height_field_reuse_matches_a_fresh_measurement(client, kind):
         flags = {"indices": f.ravel().tolist(), "flags": pybullet.GEOM_FORCE_CONCAVE_TRIMESH} if kind == "mesh" else {}
         shape = client.createCollisionShape(pybullet.GEOM_MESH, vertices=(v * 0.01).tolist(), **flags)
         body, z0 = client.createMultiBody(0.0, shape), 0.009
-    sensor = DigitSensor(client, gel.body, seed=0)
+    sensor = overlap_sensor(client, gel.body, seed=0)
     geometry = sensor.geometry
     rng = np.random.default_rng(1)
     for _ in range(6):

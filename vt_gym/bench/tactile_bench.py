@@ -28,6 +28,7 @@ import cv2
 import numpy as np
 
 from vt_gym.sim.client import BulletClient
+from vt_gym.sim.gel_law import PER_POINT_SPRING
 from vt_gym.sim.press_scene import PRESS_OBJECTS as OBJECTS
 from vt_gym.sim.press_scene import press_scene
 from vt_gym.tactile import sensor as sensor_module
@@ -71,7 +72,9 @@ def run_tactile_bench(sizes: tuple[tuple[int, int], ...] = ((320, 240), (640, 48
                 raise ValueError(f"objects must be among {OBJECTS}, got {obj!r}")
             client, gel, sphere = press_scene(obj, SPHERE_RADIUS_M)
             try:
-                sensor = DigitSensor(client, gel, width=width, height=height, seed=0)
+                # The sphere is placed, not pressed (no physics step, no contact force), so the geometric overlap path
+                # is timed; the elastic layer's cost, which needs a pad force, is in the worst-case episodes.
+                sensor = DigitSensor(client, gel, width=width, height=height, seed=0, gel_model=PER_POINT_SPRING)
                 each = seconds / (2 * len(objects))
                 _measure(sensor, client, sphere, SPHERE_RADIUS_M - PRESS_DEPTH_M, min(0.1, each))  # warm-up
                 on = _measure(sensor, client, sphere, SPHERE_RADIUS_M - PRESS_DEPTH_M, each)

@@ -4,7 +4,8 @@ The DIGIT renderer, the change detector and the FEM fruit kernels are numba func
 (``cache=True``): the first process that calls one compiles it, about 20 s of CPU for all of them, and every later
 process loads it in milliseconds. ``vt-gym warmup`` (run by ``make`` after installing) takes that cost once: a few
 short exploring steps on a ridged plug, an egg and a grape with both observation kinds reach every kernel of the
-default path, and a DIGIT frame with the opt-in optics and gel the ones of theirs.
+default path (the elastic-layer gel), and a DIGIT frame with the opt-in optics and the earlier per-point gel the
+ones of theirs.
 """
 
 from __future__ import annotations
@@ -19,8 +20,8 @@ from vt_gym.policies.explore import RandomExploration
 # The tasks whose objects reach every depth source: box ridges (rough plug), a convex hull (egg), an FEM body (grape).
 WARMUP_TASKS = ("vt_gym/UnplugRoughConnector-v0", "vt_gym/LiftEgg-v0", "vt_gym/DetachWhiteGrape-v0")
 WARMUP_STEPS = 40
-# The opt-in paths (slopes optics on the real capture, the elastic-layer gel), one short run each.
-OPT_IN_KWARGS = ({"gel_model": "elastic_layer", "tactile_profile": "tacto_digit"},)
+# The opt-in paths (slopes optics on the real capture, the per-point gel), one short run each.
+OPT_IN_KWARGS = ({"gel_model": "per_point_spring", "tactile_profile": "tacto_digit"},)
 
 
 def warm_up(steps: int = WARMUP_STEPS) -> float:

@@ -19,7 +19,6 @@ from vt_gym.environment.observables import make_observables
 from vt_gym.environment.randomization import Randomization
 from vt_gym.environment.task import Task
 from vt_gym.sim.contact_truth import ContactTruth
-from vt_gym.sim.gel_law import ELASTIC_LAYER, PER_POINT_SPRING
 from vt_gym.sim.objects_base import ObjectStatus
 from vt_gym.sim.robot import WORKSPACE_HIGH_M, WORKSPACE_LOW_M
 from vt_gym.sim.scene import Scene
@@ -84,12 +83,11 @@ class TactileManipulationEnv(gym.Env):
         self._tactile_enabled = tactile.enabled
         self.tactile_size = (tactile.width, tactile.height)
         # One gel: the DIGITs follow the robot's gel model; a tactile_gel_model of its own would split them again.
-        elastic = spec.robot.gel_model == ELASTIC_LAYER
-        if tactile.digit.gel_model not in (spec.robot.gel_model, PER_POINT_SPRING):
+        if "tactile_gel_model" in overrides and tactile.digit.gel_model != spec.robot.gel_model:
             raise ValueError(f"tactile_gel_model follows gel_model (the pads and the DIGITs share one gel): pass "
                              f"gel_model={tactile.digit.gel_model!r} instead, got tactile_gel_model="
                              f"{tactile.digit.gel_model!r} with gel_model={spec.robot.gel_model!r}")
-        self._digit_config = dataclasses.replace(tactile.digit, gel_model=ELASTIC_LAYER) if elastic else tactile.digit
+        self._digit_config = dataclasses.replace(tactile.digit, gel_model=spec.robot.gel_model)
         self.observation_mode = spec.observation.mode
         self.observables = make_observables(spec.observation, tactile.enabled, tactile.width, tactile.height)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)

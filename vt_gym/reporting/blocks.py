@@ -26,7 +26,7 @@ def fitted_and_predicted(root: Path) -> str:
 GENERATORS: dict[str, Callable[[Path], str]] = {
     "table1": results_tables.table1,
     "table1-fidelity": results_tables.table1_fidelity,
-    "table1-elastic-preview": results_tables.table1_elastic_preview,
+    "table1-gel-models": results_tables.table1_gel_models,
     "robustness-rigid": results_tables.robustness_rigid,
     "robustness-fruits": results_tables.robustness_fruits,
     "robustness-summary": results_tables.robustness_summary,

@@ -86,7 +86,7 @@ def _provenance(c: dict[str, Any]) -> str:
     m = c["machine"]
     load = c.get("load_average_at_start")
     load_text = f"load average {load[0]:.1f} at start" if load else "load not recorded"
-    kwargs = ", ".join(f"`{k}={v}`" for k, v in c["env_kwargs"].items()) or "none (shipped defaults)"
+    kwargs = ", ".join(f"`{k}={v}`" for k, v in c["env_kwargs"].items()) or "none (the defaults when measured)"
     note = f"; {c['load']}" if c.get("load") else ""
     return (f"- {c['label']}: env kwargs {kwargs}; seed {c['seed']}. `{c['command']}`, {c['date_utc'][:10]}: "
             f"{m['cpu_model']}, {m['cores']} cores, pybullet {m['pybullet']}; "

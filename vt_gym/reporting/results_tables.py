@@ -16,8 +16,8 @@ ROBUSTNESS = "baselines/robustness"
 DETECTION_SCORES = "baselines/detection_report/scores.csv"
 LEARNED = "baselines/learned"
 MODELS = "baselines/models"
-# Table I on the opt-in elastic-layer gel (issue 25): `vt-gym evaluate --set gel_model=elastic_layer`, not the defaults
-TABLE1_ELASTIC = "baselines/preview/elastic_layer/table1_sim.csv"
+# Table I on the earlier default gel, per point springs (`vt-gym evaluate --set gel_model=per_point_spring` gives it)
+TABLE1_PER_POINT = "baselines/earlier/per_point_spring/table1_sim.csv"
 
 
 def _fixed(value: float, digits: int = 1) -> str:
@@ -74,24 +74,23 @@ def table1_fidelity(root: Path) -> str:
     ])
 
 
-def table1_elastic_preview(root: Path) -> str:
-    """Table I on the opt-in elastic-layer gel beside the shipped run and the paper: the means per task, and the three
-    fidelity figures of each run."""
+def table1_gel_models(root: Path) -> str:
+    """Table I on the earlier per-point gel beside the shipped run (the elastic layer) and the paper: the means per
+    task, and the three fidelity figures of each run."""
     paper = load_table1(root / TABLE1_PAPER)
-    shipped = {r["env_id"]: r for r in read_csv(root / TABLE1_SIM)}
+    earlier = {r["env_id"]: r for r in read_csv(root / TABLE1_PER_POINT)}
     names = {"duration_s": "duration [s]", "compression_pct": "% compression", "slips": "# slips"}
-    header = " | ".join(f"{n} shipped / elastic / paper" for n in names.values())
-    lines = [f"| task | success shipped / elastic | {header} |", "|---|---|" + "---|" * len(names)]
-    for e in read_csv(root / TABLE1_ELASTIC):
-        s, ref = shipped[e["env_id"]], paper[e["env_id"]]
-        runs = int(e["episodes"])
-        success = (f"{round(float(s['success_rate']) * int(s['episodes']))}/{s['episodes']} / "
-                   f"{round(float(e['success_rate']) * runs)}/{runs}")
+    header = " | ".join(f"{n} per-point / elastic / paper" for n in names.values())
+    lines = [f"| task | success per-point / elastic | {header} |", "|---|---|" + "---|" * len(names)]
+    for e in read_csv(root / TABLE1_SIM):
+        s, ref = earlier[e["env_id"]], paper[e["env_id"]]
+        success = " / ".join(f"{round(float(r['subtask_success_rate']) * int(r['subtasks']))}/{r['subtasks']}"
+                             for r in (s, e))
         cells = [f"{_fixed(float(s[f'{k}_mean']))} / {_fixed(float(e[f'{k}_mean']))} / {_fixed(ref.mean[k])}"
                  for k in names]
         lines.append(f"| {_experiment_label(e['experiment'])} | {success} | " + " | ".join(cells) + " |")
     lines += ["", "| run | slips' Spearman | durations within 25 % | compressions within x1.5 |", "|---|---|---|---|"]
-    for label, path in (("shipped", TABLE1_SIM), ("elastic_layer", TABLE1_ELASTIC)):
+    for label, path in (("per_point_spring (earlier)", TABLE1_PER_POINT), ("elastic_layer (shipped)", TABLE1_SIM)):
         f = fidelity(root / path, root / TABLE1_PAPER)
         lines.append(f"| {label} | {f.slips_spearman:.2f} | {len(f.durations_within)}/{f.n} "
                      f"| {len(f.compressions_within)}/{f.n} |")
@@ -208,12 +207,13 @@ def learned(root: Path) -> str:
                 cells = [_interval(metrics[m][f"{side}_value"], metrics[m][f"{side}_ci_low"],
                                    metrics[m][f"{side}_ci_high"], rate=rate) for m, rate in LEARNED_METRICS]
                 n = metrics["success_rate"][f"{side}_n"]
-                name = "paper's controller" if side == "a" else f"`ppo_{folder.name}`"
+                model = f"`ppo_{folder.name}`"
+                name = "paper's controller" if side == "a" else model
                 row = f"| {short_task(task)} | {name} ({n} seeds) | " + " | ".join(cells) + " |"
                 if side == "a":
                     previous = baseline_rows.setdefault(task, row)
-                    if previous != row:
-                        model_rows[task].append(row.replace("paper's controller", f"paper's controller, vs {name}"))
+                    if previous != row:  # this comparison's baseline run differs from the first one's
+                        model_rows[task].append(row.replace("paper's controller", f"paper's controller, vs {model}"))
                 else:
                     model_rows[task].append(row)
     for task, row in baseline_rows.items():

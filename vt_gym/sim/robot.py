@@ -26,7 +26,7 @@ import pybullet
 from vt_gym.sim.arm import ARM_JOINTS, REST_POSE, KinematicArm
 from vt_gym.sim.client import BulletClient, bound
 from vt_gym.sim.contact_truth import NO_PATCH, GelPatch
-from vt_gym.sim.gel_law import GEL_MODELS, PER_POINT_SPRING
+from vt_gym.sim.gel_law import ELASTIC_LAYER, GEL_MODELS
 from vt_gym.sim.gravity import LinkForces, weighted_links
 from vt_gym.sim.impedance import CartesianImpedance
 from vt_gym.sim.kinematics import rotation_error
@@ -81,11 +81,12 @@ class RobotParams(Params):
         The damping of both is critical, D = 2 sqrt(K m) (libfranka's cartesian_impedance_control example); the
         values keep the explicit spring-damper stable at the physics step (vt_gym.sim.impedance).
     base_position_m: where the arm stands (world, m); the task objects sit around the origin.
-    gel_model: which gel model the DIGIT images follow (docs/gel.md). "per_point_spring" (the default): the pads give
-        through Bullet's spring of ``gel_contact_stiffness_n_m`` per contact point and the DIGIT renders the
-        geometric overlap. "elastic_layer" (opt-in): the same physics, except that the rough connector's ridges
-        collide (vt_gym.sim.rigid.connector), and the DIGIT renders the indentation that the elastic-layer law
-        (vt_gym.sim.gel_law) turns into the physics' pad force (vt_gym.tactile.depth.law_imprint).
+    gel_model: which gel model the pads and the DIGIT images share (docs/gel.md). "elastic_layer" (the default):
+        the rough connector's ridges collide (vt_gym.sim.rigid.connector), and the DIGIT renders the indentation
+        that the elastic-layer law (vt_gym.sim.gel_law) turns into the physics' pad force
+        (vt_gym.tactile.depth.law_imprint). "per_point_spring" (the model before it, kept to reproduce earlier
+        results): the pads give through Bullet's spring of ``gel_contact_stiffness_n_m`` per contact point, the
+        ridges are image-only, and the DIGIT renders the geometric overlap whatever the force.
 
     Ranges: stiffness, damping and friction are non-negative (a stiffness of zero grips nothing); the force and speed
     limits stop at the Franka's own (datasheet: 140 N maximum grasping force, 0.05 m/s hand, 1.7 m/s Cartesian) with
@@ -102,7 +103,7 @@ class RobotParams(Params):
     base_position_m: tuple[float, float, float] = vector((-0.55, 0.0, 0.0), 3, -1.5, 1.5)
     cartesian_stiffness_n_m: float = number(3000.0, 0.0, 1e4, low_open=True)
     rotational_stiffness_nm_rad: float = number(300.0, 0.0, 1e3, low_open=True)
-    gel_model: str = choice(PER_POINT_SPRING, GEL_MODELS)
+    gel_model: str = choice(ELASTIC_LAYER, GEL_MODELS)
 
 
 @dataclass(frozen=True)

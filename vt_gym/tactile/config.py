@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from vt_gym.sim.gel_law import GEL_MODELS, PER_POINT_SPRING
+from vt_gym.sim.gel_law import ELASTIC_LAYER, GEL_MODELS
 from vt_gym.validation.params import Params, boolean, choice, integer, number, text, vector, vectors
 
 # Largest per-pixel noise std (grey levels): a noise bank holds +-127 levels in int8
@@ -66,16 +66,16 @@ class DigitConfig(Params, prefix="tactile_"):
     soft_collision_margin_m: float = number(5.0e-4, 0.0, 0.01)
     # Footprint radius of one soft-body node on the gel; 0 = automatic (0.6 x median node spacing of the mesh).
     soft_splat_radius_m: float = number(0.0, 0.0, 0.02)
-    # Which gel model the image follows (docs/gel.md): "per_point_spring" (default), the geometric overlap of rigid
-    # bodies and a Hertz patch per FEM contact, of which the gel takes its compliance share; "elastic_layer"
-    # (opt-in), the elastic-layer law (vt_gym.sim.gel_law) under the physics' force on this gel's pad: a rigid body's
-    # overlap lowered until it integrates to that force (vt_gym.tactile.depth.law_imprint), a FEM body a sphere of its
-    # radius under its force (vt_gym.tactile.depth.soft_contact). The env sets it from its robot's gel_model.
-    gel_model: str = choice(PER_POINT_SPRING, GEL_MODELS)
+    # Which gel model the image follows (docs/gel.md): "elastic_layer" (the default), the elastic-layer law
+    # (vt_gym.sim.gel_law) under the physics' force on this gel's pad: a rigid body's overlap lowered until it
+    # integrates to that force (vt_gym.tactile.depth.law_imprint), a FEM body a sphere of its radius under its force
+    # (vt_gym.tactile.depth.soft_contact); "per_point_spring" (the earlier model), the geometric overlap of rigid
+    # bodies whatever the force and a Hertz patch per FEM contact. The env sets it from its robot's gel_model.
+    gel_model: str = choice(ELASTIC_LAYER, GEL_MODELS)
     # The DIGIT's gel is domed: TACTO models it as a curved surface of radius 0.1 m (TACTO config_digit.yml,
     # "curvature: True, R: 0.1"). Used by gel_model="elastic_layer": the gel surface recedes r^2 / (2 R) behind its
     # apex at the centre, so a flat face first touches a small patch that grows with the force; 0 = a flat gel.
-    # The default per-point path keeps the flat gel it was calibrated with.
+    # The per-point path keeps the flat gel it was calibrated with.
     gel_dome_radius_m: float = number(0.1, 0.0, 10.0)
 
     # --- optics ---------------------------------------------------------------------------------------------

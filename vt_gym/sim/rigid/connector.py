@@ -51,9 +51,10 @@ class Connector(RigidObject):
     Removed once the plug is out past the insertion depth: unplugged; ``rearm`` creates it anew for the next episode.
     Carried (the unplug task's success) once held ``carry_distance_m`` above where it came out.
 
-    ``ridges_collide`` (set by the scene with ``gel_model="elastic_layer"`` before ``spawn``): the ridges are
-    collision geometry with the plug's friction, so the imprint, the pad force and the grip come from one surface.
-    Otherwise (the default) they are ``tactile_only_links``: seen by the DIGIT, taking no contact forces.
+    ``ridges_collide`` (set by the scene with ``gel_model="elastic_layer"``, the default, before ``spawn``): the
+    ridges are collision geometry with the plug's friction, so the imprint, the pad force and the grip come from one
+    surface. With ``gel_model="per_point_spring"`` they are ``tactile_only_links``: seen by the DIGIT, taking no
+    contact forces.
     """
 
     PARAMETER_NAMES = tuple(f.name for f in fields(ConnectorParams))
@@ -85,6 +86,14 @@ class Connector(RigidObject):
             for k in range(int(p.grip_height_m // p.ridge_pitch_m)):
                 z = -total_h / 2 + p.insertion_depth_m + (k + 0.5) * p.ridge_pitch_m
                 for side in (-1.0, 1.0):
+                    if self.ridges_collide:
+                        # A colliding ridge reaches from the plug's mid-plane to its crest: a box only as thick as
+                        # the 0.4 mm relief is pressed right through by a firm grip, and Bullet's box-box contact
+                        # then pushes it out along the shallower vertical axis, so the pad sinks millimetres
+                        # into the plug. The outer surface, all the DIGIT and the pads see, is the same.
+                        half_y = (core_half_w + p.ridge_height_m) / 2
+                        ridges.append(box((p.depth_m / 2, half_y, p.ridge_pitch_m / 4), (0.0, side * half_y, z)))
+                        continue
                     yc = side * (core_half_w + p.ridge_height_m / 2)
                     ridges.append(box((p.depth_m / 2, p.ridge_height_m / 2, p.ridge_pitch_m / 4), (0.0, yc, z)))
             # PyBullet keeps at most 16 shapes per compound (and drops the rest silently): 16 ridges per link.

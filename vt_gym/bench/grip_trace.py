@@ -1,0 +1,87 @@
+"""How a grip builds up: the paper's controller on one task, with each pad's contact points and force at every
+tightening (``python -m vt_gym.bench.grip_trace``).
+
+The compression Table I reports is the fingers' travel after the touch, and the physics' pad gives through Bullet's
+spring per contact point: this trace shows, per tightening, how many contact points each pad has, the normal force
+they carry and the measured width against the controller's width target (docs/gel.md uses it for the rough
+connector).
+
+Usage: ``python -m vt_gym.bench.grip_trace TASK SEED [KEY=VALUE ...]`` (env kwargs, as ``vt-gym evaluate --set``);
+one line per tightening and every 10 s of simulated time, then the episode's outcome.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from typing import Any
+
+import gymnasium as gym
+
+import vt_gym  # noqa: F401 - registers the env ids
+from vt_gym.evaluation.rollout import Recorder, Rollout
+from vt_gym.policies import PaperController
+
+PERIOD_S = 10.0
+TIGHTENING_M = 5e-4  # a drop of the width target by more than this in one control step is a tightening
+
+
+class GripTrace(Recorder):
+    """Prints one line per tightening (and every ``PERIOD_S``): time, width, target, per pad (contact points, N)."""
+
+    def __init__(self, env: gym.Env) -> None:
+        self.env = env.unwrapped
+        self.steps = 0
+        self.target_m: float | None = None
+
+    def pads(self) -> list[tuple[int, float]]:
+        scene = self.env.scene
+        hand = scene.robot.body_id
+        rows = []
+        for pad in scene.pad_links():
+            points = scene.client.getContactPoints(bodyA=hand, linkIndexA=pad)
+            rows.append((len(points), sum(p[9] for p in points)))
+        return rows
+
+    def after_step(self, obs: Any, reward: float, terminated: bool, truncated: bool, info: dict[str, Any]) -> None:
+        self.steps += 1
+        width, target = float(obs["gripper_width"][0]), float(obs["gripper_width_target"][0])
+        tightened = self.target_m is not None and target < self.target_m - TIGHTENING_M
+        period = round(PERIOD_S / self.env.control_dt)
+        if tightened or self.steps % period == 0 or terminated or truncated:
+            pads = "  ".join(f"{n:3d} points {f:6.2f} N" for n, f in self.pads())
+            print(f"t {self.steps * self.env.control_dt:7.2f} s  width {width * 1e3:6.3f} mm  target "
+                  f"{target * 1e3:6.3f} mm  left/right: {pads}" + ("  (tightening)" if tightened else ""))
+        self.target_m = target
+
+
+def _assignment(item: str) -> tuple[str, Any]:
+    """``key=value``, the value read as JSON where it parses (numbers, true/false), else as a string."""
+    key, sep, text = item.partition("=")
+    if not sep:
+        raise SystemExit(f"expected KEY=VALUE, got {item!r}")
+    try:
+        return key, json.loads(text)
+    except json.JSONDecodeError:
+        return key, text
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) < 2:
+        print(__doc__)
+        return 2
+    task, seed = argv[0], int(argv[1])
+    env_id = task if "/" in task else f"vt_gym/{task}-v0"
+    env = gym.make(env_id, **dict(_assignment(item) for item in argv[2:]))
+    try:
+        trace = GripTrace(env)
+        rollout = Rollout(env, PaperController.from_env(env), recorders=[trace])
+        summary = rollout.episode(seed)
+        print(f"{env_id} seed {seed}: {summary.steps} steps, success {summary.info.get('success')}")
+    finally:
+        env.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))
