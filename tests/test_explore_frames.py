@@ -23,7 +23,7 @@ from vt_gym.policies import RandomExploration
 STEPS = 90  # 1.5 s of control at 60 Hz: the glass and the egg end and reset within it, the plugs are pressed
 
 EXPECTED_SHA256 = {"elastic_layer": {
-    "vt_gym/UnplugRoughConnector-v0": "a7eac542a23364d5f50d50623abb3c65dce89af1745a9a9c90294202fea8ee88",
+    "vt_gym/UnplugRoughConnector-v0": "1b343207e0e13718101eaa6fcdf45cf9a947d7b3c9c9b19de03a856bf0dea10d",
     "vt_gym/UnplugSmoothConnector-v0": "e88d11cf403c215519abf55296111c251a7b1c8c5e4d30bea6f4384745c5e32d",
     "vt_gym/LiftEgg-v0": "9c3b44165826b533d322a39166cecf07ca7f67273b51ef37255085e4dc6285fb",
     "vt_gym/LiftGlass-v0": "6dedeb3a69b97561d416a34bc8eaab79ec0b985b3ddee0e4ba5b4a1de9d0c098",

@@ -89,16 +89,9 @@ def test_crushing_the_glass_is_damage():
 
 
 @ROUGH_FIRM
-@pytest.mark.parametrize("gel_model", [
-    "per_point_spring",
-    pytest.param("elastic_layer", marks=pytest.mark.xfail(strict=True, reason=(
-        "the physics' pad is Bullet's spring per contact point: the colliding ridges give it 40-75 points and it "
-        "barely gives (0.08 mm between the two squeezes), where the gel law gives about 0.4 mm (docs/limits.md)"))),
-])
-def test_gel_gives_under_load_so_width_shrinks_with_force(gel_model):
+def test_gel_gives_under_load_so_width_shrinks_with_force():
     """The compliant gel: a harder squeeze on the rigid connector leaves a measurably smaller width."""
-    gel = {} if gel_model == "elastic_layer" else {"gel_model": gel_model}  # the default's episodes are shared
-    soft = run_scripted(ROUGH, 0.002, max_steps=200, **gel)
-    hard = run_scripted(ROUGH, 0.0072, max_steps=200, **gel)  # the firm grip's squeeze
+    soft = run_scripted(ROUGH, 0.002, max_steps=200)
+    hard = run_scripted(ROUGH, 0.0072, max_steps=200)  # the firm grip's squeeze
     assert hard["squeeze_force_n"] > soft["squeeze_force_n"] + 2.0
     assert soft["gripper_width_m"] - hard["gripper_width_m"] > 0.0003

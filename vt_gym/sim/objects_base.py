@@ -10,7 +10,7 @@ the policy or the tactile images: data flows one way, scene -> env -> observatio
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
@@ -102,13 +102,4 @@ class SceneObject(Protocol):
     def material_nodes_m(self) -> np.ndarray | None:
         """The grasped FEM body's simulation-mesh nodes (N, 3), world, m, at the last substep (read-only); None for
         a rigid body or without a grasped body."""
-
-
-@runtime_checkable
-class TexturedSurface(Protocol):
-    """An object whose surface texture (the rough connector's ridges) is collision geometry only in the
-    ``gel_model="elastic_layer"`` world, where image, force and grip come from one surface; the scene sets it before
-    ``spawn``."""
-
-    ridges_collide: bool
 

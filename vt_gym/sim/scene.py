@@ -15,9 +15,8 @@ import numpy as np
 from vt_gym.sim.camera import DepthCamera
 from vt_gym.sim.client import PhysicsConfig, bound, build_world, make_client
 from vt_gym.sim.contact_truth import GelPatch
-from vt_gym.sim.gel_law import ELASTIC_LAYER
 from vt_gym.sim.gravity import LinkForces, object_weights
-from vt_gym.sim.objects_base import GripState, ObjectStatus, SceneObject, TexturedSurface
+from vt_gym.sim.objects_base import GripState, ObjectStatus, SceneObject
 from vt_gym.sim.robot import PandaDigit, RobotParams, RobotReading
 
 SETTLE_S = 0.25  # physics time before each episode for the object to settle on its support
@@ -118,8 +117,6 @@ class Scene:
 
     def _spawn(self, obj: SceneObject, rng: np.random.Generator) -> None:
         self.object = obj
-        if self.robot_params.gel_model == ELASTIC_LAYER and isinstance(obj, TexturedSurface):
-            obj.ridges_collide = True  # one surface for image, force and grip (vt_gym.sim.rigid.connector)
         obj.spawn(self.client, rng)
         self._settle()
 

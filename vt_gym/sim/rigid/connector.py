@@ -18,7 +18,7 @@ from vt_gym.sim.rigid.base import (
     table_position_param,
 )
 from vt_gym.sim.rigid.shapes import MAX_COMPOUND_SHAPES, box, compound
-from vt_gym.validation.params import Params, build_dataclass, number
+from vt_gym.validation.params import Params, boolean, build_dataclass, number
 
 
 @dataclass
@@ -36,6 +36,8 @@ class ConnectorParams(Params):
     ridge_pitch_m: float = number(0.002, 0.0, 0.02)  # 0 = smooth faces
     ridge_height_m: float = number(0.0005, 0.0, 0.003)
     socket_height_m: float = number(0.04, 0.0, 0.3, low_open=True)
+    # The ridges as collision geometry (opt-in; see Connector): fragile in Bullet, off by default.
+    ridges_collide: bool = boolean(False)
     position_m: tuple[float, float] = table_position_param()
 
     def __post_init__(self) -> None:
@@ -51,10 +53,12 @@ class Connector(RigidObject):
     Removed once the plug is out past the insertion depth: unplugged; ``rearm`` creates it anew for the next episode.
     Carried (the unplug task's success) once held ``carry_distance_m`` above where it came out.
 
-    ``ridges_collide`` (set by the scene with ``gel_model="elastic_layer"``, the default, before ``spawn``): the
-    ridges are collision geometry with the plug's friction, so the imprint, the pad force and the grip come from one
-    surface. With ``gel_model="per_point_spring"`` they are ``tactile_only_links``: seen by the DIGIT, taking no
-    contact forces.
+    The ridges are ``tactile_only_links`` (the default): seen by the DIGIT, taking no contact forces; the core's
+    contact carries the grip, and on the elastic-layer gel the imprint (ridges included) carries the pad force, so
+    nothing is seen before the core is pressed. ``ridges_collide=True`` (opt-in) makes them collision geometry with
+    the plug's friction, one surface for imprint, force and grip; in Bullet that is fragile: the many small ridge
+    boxes make the per-point pad stiff, and in a firm or slipping grip their contact can fail, the pads sinking
+    millimetres into the plug (docs/gel.md).
     """
 
     PARAMETER_NAMES = tuple(f.name for f in fields(ConnectorParams))
@@ -63,7 +67,7 @@ class Connector(RigidObject):
         super().__init__()
         self.params = build_dataclass(ConnectorParams, params, "connector")
         self.tactile_only_links: list[int] = []
-        self.ridges_collide = False
+        self.ridges_collide = bool(self.params.ridges_collide)
 
     def spawn(self, client: BulletClient, rng: np.random.Generator) -> None:
         p = self.params
