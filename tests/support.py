@@ -76,7 +76,8 @@ def assert_reproduces_committed(env_id: str, seed: int, info: dict, policy: Any)
     """
     (row,) = [r for r in committed_episodes(env_id) if r["seed"] == seed]
     # episode_metrics counts the infos it is given; given the last one only, the step count is the controller's
-    record = episode_metrics([info], policy, env_id=env_id, seed=seed).as_dict() | {"steps": policy.step_index}
+    record = episode_metrics([info], policy, env_id=env_id, seed=seed, truncated=bool(info.get("truncated"))).as_dict()
+    record["steps"] = policy.step_index
     got = {k: record[k] for k in REPRODUCED_FIELDS}
     want = {k: row[k] for k in REPRODUCED_FIELDS}
     assert got == want, {k: (got[k], want[k]) for k in REPRODUCED_FIELDS if got[k] != want[k]}
