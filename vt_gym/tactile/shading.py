@@ -158,6 +158,21 @@ def _reach(delta: np.ndarray, ci: np.ndarray, n_cols: int) -> tuple[np.ndarray, 
 
 
 @njit(cache=True, nogil=True)
+def _upsampling(delta: np.ndarray, r0: int, c0: int, step_u: int, step_v: int, rows: tuple[int, int],
+                cols: tuple[int, int]) -> tuple:
+    """What ``compose`` and ``compose_noisy`` share: the row taps (index, weight) of pixel rows [a, b), the sample
+    rows interpolated to the pixel columns [e, f) (``across``), and the span of each sample row that is non-zero
+    (``_reach``)."""
+    a, b = rows
+    e, f = cols
+    ri, rw = _taps(b - a, a - r0, step_v, delta.shape[0])
+    ci, cw = _taps(f - e, e - c0, step_u, delta.shape[1])
+    across = _across(delta, ci, cw, f - e)
+    first, last, q_from, q_to = _reach(delta, ci, f - e)
+    return ri, rw, across, first, last, q_from, q_to
+
+
+@njit(cache=True, nogil=True)
 def compose(delta: np.ndarray, r0: int, c0: int, step_u: int, step_v: int, rows: tuple[int, int],
             cols: tuple[int, int], background_signed: np.ndarray) -> np.ndarray:
     """The signed-form frame: the background, and inside pixel rows/cols [a, b) x [e, f) the background plus the
@@ -170,12 +185,9 @@ def compose(delta: np.ndarray, r0: int, c0: int, step_u: int, step_v: int, rows:
     out = background_signed.copy()
     a, b = rows
     e, f = cols
-    h, w = delta.shape[0], delta.shape[1]
-    ri, rw = _taps(b - a, a - r0, step_v, h)
-    ci, cw = _taps(f - e, e - c0, step_u, w)
-    across = _across(delta, ci, cw, f - e)  # sample rows interpolated to the pixel columns
+    h = delta.shape[0]
     # A pixel whose four taps are all zero is rint(0) + background, which the copy already holds
-    first, last, q_from, q_to = _reach(delta, ci, f - e)
+    ri, rw, across, first, last, q_from, q_to = _upsampling(delta, r0, c0, step_u, step_v, rows, cols)
     flat_bg = background_signed.reshape(background_signed.shape[0], -1)
     flat_out = out.reshape(out.shape[0], -1)
     lo, hi = np.float32(-128.0), np.float32(127.0)
@@ -214,11 +226,8 @@ def compose_noisy(delta: np.ndarray, r0: int, c0: int, step_u: int, step_v: int,
     out = np.empty(background_signed.shape, np.uint8)
     a, b = rows
     e, f = cols
-    h, w = delta.shape[0], delta.shape[1]
-    ri, rw = _taps(b - a, a - r0, step_v, h)
-    ci, cw = _taps(f - e, e - c0, step_u, w)
-    across = _across(delta, ci, cw, f - e)  # sample rows interpolated to the pixel columns
-    first, last, q_from, q_to = _reach(delta, ci, f - e)
+    h = delta.shape[0]
+    ri, rw, across, first, last, q_from, q_to = _upsampling(delta, r0, c0, step_u, step_v, rows, cols)
     flat_bg = background_signed.reshape(height, n3)
     flat_out = out.reshape(height, n3)
     noise = bank.reshape(bank.shape[0], bank.shape[1] * 3)

@@ -14,6 +14,17 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True)
+def _plane_terms(x_m: np.ndarray, cols: tuple[int, int], plane: tuple[float, float, float, float, float],
+                 top_m: float) -> tuple[np.ndarray, np.float32, np.float32, np.float32]:
+    """The float32 plane terms both indentation kernels use: x_term = (x_m[ca:cb] - e0) a_x + e2 over the block's
+    columns, e1 and a_y (y_term = (y_m - e1) a_y, per row) and the clip's top."""
+    ca, cb = cols
+    e0, e1, e2 = np.float32(plane[0]), np.float32(plane[1]), np.float32(plane[2])
+    a_x, a_y = np.float32(plane[3]), np.float32(plane[4])
+    return (x_m[ca:cb] - e0) * a_x + e2, e1, a_y, np.float32(top_m)
+
+
+@njit(cache=True, nogil=True)
 def plane_indentation(heights: np.ndarray, x_m: np.ndarray, y_m: np.ndarray, rows: tuple[int, int],
                       cols: tuple[int, int], plane: tuple[float, float, float, float, float], top_m: float,
                       work: np.ndarray, pad: int) -> None:
@@ -22,12 +33,9 @@ def plane_indentation(heights: np.ndarray, x_m: np.ndarray, y_m: np.ndarray, row
     terms x_term = (x_m - e0) a_x + e2, y_term = (y_m - e1) a_y, ``plane`` = (e0, e1, e2, a_x, a_y)."""
     ra, rb = rows
     ca, cb = cols
-    e0, e1, e2 = np.float32(plane[0]), np.float32(plane[1]), np.float32(plane[2])
-    a_x, a_y = np.float32(plane[3]), np.float32(plane[4])
-    top = np.float32(top_m)
+    x_term, e1, a_y, top = _plane_terms(x_m, cols, plane, top_m)
     zero = np.float32(0.0)
     n = cb - ca
-    x_term = (x_m[ca:cb] - e0) * a_x + e2
     # Rows and blocks are sliced first so that every inner loop indexes with its bare loop variable: an offset
     # index (ca + c) keeps numba's negative-index check in the loop, which stops LLVM from vectorising it.
     for r in range(ra, rb + 2 * pad):
@@ -75,14 +83,11 @@ def plane_indentation_box(heights: np.ndarray, x_m: np.ndarray, y_m: np.ndarray,
     """
     ra, rb = rows
     ca, cb = cols
-    e0, e1, e2 = np.float32(plane[0]), np.float32(plane[1]), np.float32(plane[2])
-    a_x, a_y = np.float32(plane[3]), np.float32(plane[4])
-    top = np.float32(top_m)
+    x_term, e1, a_y, top = _plane_terms(x_m, cols, plane, top_m)
     zero = np.float32(0.0)
     n = cb - ca
     n_rows, n_cols = rb - ra + 2 * pad, n + 2 * pad
     half = BOX_SIZE // 2
-    x_term = (x_m[ca:cb] - e0) * a_x + e2
     field = np.zeros((n_rows + 2 * half, n_cols + 2 * half), np.float32)  # the ring inside the filter's border
     bits = field.view(np.uint32)
     outside = 0
