@@ -121,5 +121,5 @@ def test_grip_trace_reports_each_pads_contact_points_and_force(capsys):
 def test_grip_trace_refuses_an_assignment_without_a_value():
     from vt_gym.bench.grip_trace import main
 
-    with pytest.raises(SystemExit, match="expected KEY=VALUE"):
+    with pytest.raises(SystemExit, match="KEY=VALUE expects key=value"):
         main(["UnplugSmoothConnector", "0", "tactile_width"])

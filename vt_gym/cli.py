@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import sys
 import warnings
 from pathlib import Path
 from typing import Any
 
 from vt_gym import cli_digit
+from vt_gym.validation.assignments import parse_assignments
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
@@ -109,21 +108,6 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                                                 note=args.note))
         print(f"wrote {args.out}", file=sys.stderr)
     return 0
-
-
-def parse_assignments(items: list[str] | None, option: str = "--set") -> dict[str, Any]:
-    """``["key=value", ...]`` -> dict; values are JSON when they parse (numbers, true/false, lists), else strings."""
-    out: dict[str, Any] = {}
-    for item in items or []:
-        key, sep, text = item.partition("=")
-        if not sep or not key.strip():
-            raise SystemExit(f"vt-gym: error: {option} expects key=value, got {item!r}")
-        try:
-            value = json.loads(text)
-        except json.JSONDecodeError:
-            value = {"True": True, "False": False, "None": None, "inf": math.inf}.get(text, text)
-        out[key.strip()] = value
-    return out
 
 
 def _tactile_size(text: str) -> tuple[int, int]:

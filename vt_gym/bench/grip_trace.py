@@ -12,7 +12,6 @@ one line per tightening and every 10 s of simulated time, then the episode's out
 
 from __future__ import annotations
 
-import json
 import sys
 from typing import Any
 
@@ -21,6 +20,7 @@ import gymnasium as gym
 import vt_gym  # noqa: F401 - registers the env ids
 from vt_gym.evaluation.rollout import Recorder, Rollout
 from vt_gym.policies import PaperController
+from vt_gym.validation.assignments import parse_assignments
 
 PERIOD_S = 10.0
 TIGHTENING_M = 5e-4  # a drop of the width target by more than this in one control step is a tightening
@@ -55,24 +55,13 @@ class GripTrace(Recorder):
         self.target_m = target
 
 
-def _assignment(item: str) -> tuple[str, Any]:
-    """``key=value``, the value read as JSON where it parses (numbers, true/false), else as a string."""
-    key, sep, text = item.partition("=")
-    if not sep:
-        raise SystemExit(f"expected KEY=VALUE, got {item!r}")
-    try:
-        return key, json.loads(text)
-    except json.JSONDecodeError:
-        return key, text
-
-
 def main(argv: list[str]) -> int:
     if len(argv) < 2:
         print(__doc__)
         return 2
     task, seed = argv[0], int(argv[1])
     env_id = task if "/" in task else f"vt_gym/{task}-v0"
-    env = gym.make(env_id, **dict(_assignment(item) for item in argv[2:]))
+    env = gym.make(env_id, **parse_assignments(argv[2:], "KEY=VALUE"))
     try:
         trace = GripTrace(env)
         rollout = Rollout(env, PaperController.from_env(env), recorders=[trace])

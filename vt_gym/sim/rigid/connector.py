@@ -67,7 +67,6 @@ class Connector(RigidObject):
         super().__init__()
         self.params = build_dataclass(ConnectorParams, params, "connector")
         self.tactile_only_links: list[int] = []
-        self.ridges_collide = bool(self.params.ridges_collide)
 
     def spawn(self, client: BulletClient, rng: np.random.Generator) -> None:
         p = self.params
@@ -90,7 +89,7 @@ class Connector(RigidObject):
             for k in range(int(p.grip_height_m // p.ridge_pitch_m)):
                 z = -total_h / 2 + p.insertion_depth_m + (k + 0.5) * p.ridge_pitch_m
                 for side in (-1.0, 1.0):
-                    if self.ridges_collide:
+                    if p.ridges_collide:
                         # A colliding ridge reaches from the plug's mid-plane to its crest: a box only as thick as
                         # the 0.4 mm relief is pressed right through by a firm grip, and Bullet's box-box contact
                         # then pushes it out along the shallower vertical axis, so the pad sinks millimetres
@@ -118,10 +117,10 @@ class Connector(RigidObject):
             }
             # The ridges are the surface the gel sees (the DIGIT rays hit them) but they take no contact forces:
             # box ridges would hook into the box gel and hold the plug by interlock instead of by friction.
-            self.tactile_only_links = [] if self.ridges_collide else list(range(n))
+            self.tactile_only_links = [] if p.ridges_collide else list(range(n))
         self.body_id = client.createMultiBody(p.mass_kg, core_col, core_vis, basePosition=[x, y, centre_z], **links)
         client.changeDynamics(self.body_id, -1, lateralFriction=p.friction, spinningFriction=p.friction)
-        if self.ridges_collide:
+        if p.ridges_collide:
             for link in range(len(links.get("linkMasses", []))):
                 client.changeDynamics(self.body_id, link, lateralFriction=p.friction, spinningFriction=p.friction)
                 client.setCollisionFilterPair(self.body_id, self.support_id, link, -1, 0)
