@@ -67,6 +67,29 @@ def test_the_solve_is_the_exact_root_of_the_piecewise_linear_force():
         assert overlap_force_offset(overlap, force, layer, cell).offset_m == pytest.approx(lo, rel=1e-9, abs=1e-15)
 
 
+def test_the_compiled_solve_of_a_frame_is_numpys_to_the_bit():
+    """A frame's float32 overlap goes through depth.law_kernels; its offset and imprint are those of the NumPy
+    steps on the same values (float64 input), with ties, zeros, forces the overlap barely carries and ones it
+    cannot."""
+    rng = np.random.default_rng(3)
+    layer, cell = ElasticLayer(), 1.0e-8
+    compiled = 0
+    for trial in range(600):
+        shape = tuple(int(n) for n in rng.integers(1, 70, 2))
+        overlap = np.maximum(rng.normal(rng.uniform(-3e-4, 2e-4), 3e-4, shape), 0.0).astype(np.float32)
+        if trial % 3 == 0:
+            overlap = np.round(overlap, 5).astype(np.float32)  # ties
+        carried = layer.force_n(overlap.astype(np.float64), cell)
+        for fraction in (0.02, 0.5, 0.999999, 1.0, 1.3):
+            force = fraction * carried if carried > 0.0 else 1.0
+            fast = overlap_force_offset(overlap, force, layer, cell)
+            numpy = overlap_force_offset(overlap.astype(np.float64), force, layer, cell)
+            assert (fast.offset_m, fast.scale) == (numpy.offset_m, numpy.scale)
+            assert np.array_equal(fast.indentation_m, numpy.indentation_m)
+            compiled += fast.offset_m > 0.0
+    assert compiled > 500  # the compiled path was the one taken
+
+
 def test_a_shallow_overlap_is_scaled_to_carry_the_force():
     """The physics penetrates less than the law would sink: the overlap keeps its shape and is scaled to F."""
     layer = ElasticLayer()

@@ -34,6 +34,7 @@ import numpy as np
 
 from vt_gym.sim.client import BoundClient
 from vt_gym.sim.gel_law import ElasticLayer
+from vt_gym.tactile.depth.law_kernels import NO_OVERLAP, SOLVED, force_offset
 from vt_gym.tactile.depth.source import Part, max_combined
 
 
@@ -59,9 +60,16 @@ def overlap_force_offset(overlap_m: np.ndarray, force_n: float, layer: ElasticLa
     F(c) = k A sum_{h_i > c} (h_i - c) is piecewise linear and decreasing in c: with the overlaps sorted in
     decreasing order h_(1) >= h_(2) >= ..., S_m their partial sums and h_(n+1) = 0, F(h_(m+1)) = k A (S_m - m h_(m+1))
     grows with m, so the first m at which it reaches F holds the solution c = (S_m - F / (k A)) / m. O(n log n).
+    A float32 overlap (a frame's) is solved by the compiled kernel in the same steps (depth.law_kernels).
     """
     h = np.asarray(overlap_m, dtype=np.float64)
     target = float(force_n) / (layer.stiffness_per_area_pa_m * cell_area_m2)  # sum of d the force needs (m)
+    if isinstance(overlap_m, np.ndarray) and overlap_m.dtype == np.float32:  # a frame's overlap: the compiled solve
+        verdict, offset = force_offset(np.sort(overlap_m, axis=None), target)
+        if verdict == NO_OVERLAP:
+            return LawSolution(np.zeros_like(h), 0.0, 1.0)
+        if verdict == SOLVED:
+            return LawSolution(np.maximum(h - offset, 0.0), offset, 1.0)
     flat = np.sort(h[h > 0.0], axis=None)[::-1]
     if flat.size == 0 or not target > 0.0:
         return LawSolution(np.zeros_like(h), 0.0, 1.0)
