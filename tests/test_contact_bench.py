@@ -21,12 +21,13 @@ from vt_gym.bench.contact_bench import (
     measure_configuration,
     merge_configuration,
     press_sphere,
+    press_task_kwargs,
     record_closing,
     saturated_fraction,
     single_object_tasks,
 )
 from vt_gym.cli import build_parser
-from vt_gym.reporting.contact_tables import contact_markdown
+from vt_gym.reporting.contact_tables import contact_markdown, sphere_table
 
 SMOOTH = "vt_gym/UnplugSmoothConnector-v0"
 
@@ -135,6 +136,24 @@ def test_the_table_has_a_row_per_object_and_configuration():
     assert text.count("| UnplugSmoothConnector | tiny |") == 1
     assert text.count("| UnplugSmoothConnector | again |") == 1
     assert "tactile_width=64" in text
+
+
+def test_the_sphere_is_pressed_without_another_objects_parameters():
+    """A rough-connector parameter configures no sphere press: it is left out there, and the table says the press
+    is another configuration's instead of repeating its rows."""
+    kwargs = {"gel_model": "elastic_layer", "ridges_collide": True, "tactile_noise_std": 3.0}
+    assert press_task_kwargs("vt_gym/LiftGlass-v0", kwargs) == {"gel_model": "elastic_layer",
+                                                                "tactile_noise_std": 3.0}
+    row = {"push_n": 1.0, "force_n": 1.0, "max_depth_m": 4e-4, "law_depth_m": 4e-4, "depth_ratio": 1.0,
+           "radius_m": 2.7e-3, "law_radius_m": 2.7e-3, "radius_ratio": 1.0, "saturated_fraction": 0.0}
+    sphere = {"env_id": "vt_gym/LiftGlass-v0", "sphere_radius_m": 0.01, "young_modulus_pa": 5e5, "poisson_ratio": 0.5,
+              "effective_modulus_pa": 6.67e5, "gel_thickness_m": 3e-3, "rows": [row],
+              "env_kwargs": {"gel_model": "elastic_layer"}}
+    base = {"env_kwargs": {"gel_model": "elastic_layer"}, "sphere": sphere}
+    ridged = {"env_kwargs": {"gel_model": "elastic_layer", "ridges_collide": True}, "sphere": sphere}
+    text = sphere_table({"rows": [{**base, "label": "elastic"}, {**ridged, "label": "ridged"}]})
+    assert text.count("| 1 | elastic |") == 1 and "| 1 | ridged |" not in text
+    assert "- ridged: the same press as elastic" in text
 
 
 def test_the_cli_takes_the_configuration_to_measure():

@@ -287,6 +287,17 @@ def press_sphere(env: Any, seed: int = 0, forces_n: Sequence[float] = PRESS_FORC
 
 
 # ---------------------------------------------------------------------------------------------- one configuration
+def press_task_kwargs(press_task: str, env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """The configuration's kwargs that the sphere's task takes: an object parameter of another task (the rough
+    connector's ``ridges_collide``) says nothing about a sphere on the gel, and the press leaves it out."""
+    import gymnasium as gym
+
+    from vt_gym.specs.task_spec import load_task
+
+    names = load_task(gym.spec(press_task).kwargs["task"]).override_names()
+    return {key: value for key, value in env_kwargs.items() if key in names}
+
+
 def measure_configuration(label: str, tasks: Sequence[str] | None = None, seed: int = 0,
                           env_kwargs: Mapping[str, Any] | None = None, *, grip_target_n: float = GRIP_TARGET_N,
                           horizon_s: float = HORIZON_S, press_task: str | None = PRESS_TASK,
@@ -314,9 +325,10 @@ def measure_configuration(label: str, tasks: Sequence[str] | None = None, seed: 
             progress(f"  {env_id}: {o['frames']} frames, {o['stop']}; touch at {o['touch_force_n']} N")
     sphere = None
     if press_task is not None:
-        env = gym.make(press_task, **kwargs)
+        press_kwargs = press_task_kwargs(press_task, kwargs)
+        env = gym.make(press_task, **press_kwargs)
         try:
-            sphere = press_sphere(env, seed, press_forces_n)
+            sphere = {**press_sphere(env, seed, press_forces_n), "env_kwargs": press_kwargs}
         finally:
             env.close()
     return {"label": label, "env_kwargs": kwargs, "seed": seed, "grip_target_n": grip_target_n,

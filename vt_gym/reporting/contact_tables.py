@@ -61,7 +61,18 @@ def sphere_table(record: dict[str, Any]) -> str:
     lines = ["| push [N] | configuration | force [N] | max indentation [mm] | law [mm] | measured / law "
              "| contact radius [mm] | law [mm] | measured / law | saturated pixels |",
              "|---|---|---|---|---|---|---|---|---|---|"]
-    configurations = [c for c in record["rows"] if c.get("sphere")]
+    configurations, same_press = [], []
+    for c in record["rows"]:
+        if not c.get("sphere"):
+            continue
+        # a configuration whose kwargs the press leaves out (an object parameter) pressed what another one did
+        kwargs = c["sphere"].get("env_kwargs", c["env_kwargs"])
+        twin = next((d for d in configurations if d["sphere"].get("env_kwargs", d["env_kwargs"]) == kwargs), None)
+        if twin is None:
+            configurations.append(c)
+        else:
+            same_press.append(f"- {c['label']}: the same press as {twin['label']} (the sphere's task takes "
+                              f"none of its other kwargs).")
     if not configurations:
         return "\n".join(lines)
     for k in range(len(configurations[0]["sphere"]["rows"])):
@@ -79,7 +90,7 @@ def sphere_table(record: dict[str, Any]) -> str:
                      f"E* = {s['effective_modulus_pa'] / 1e6:.3f} MPa, t = {s['gel_thickness_m'] * 1e3:g} mm, "
                      f"R = {s['sphere_radius_m'] * 1e3:g} mm{_dome_text(s)}; pressed into the left DIGIT of "
                      f"{short_task(s['env_id'])}'s hand.")
-    return "\n".join(lines)
+    return "\n".join(lines + same_press)
 
 
 def _provenance(c: dict[str, Any]) -> str:

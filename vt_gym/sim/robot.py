@@ -81,12 +81,12 @@ class RobotParams(Params):
         The damping of both is critical, D = 2 sqrt(K m) (libfranka's cartesian_impedance_control example); the
         values keep the explicit spring-damper stable at the physics step (vt_gym.sim.impedance).
     base_position_m: where the arm stands (world, m); the task objects sit around the origin.
-    gel_model: which gel model the pads and the DIGIT images share (docs/gel.md). "elastic_layer" (the default):
-        the rough connector's ridges collide (vt_gym.sim.rigid.connector), and the DIGIT renders the indentation
-        that the elastic-layer law (vt_gym.sim.gel_law) turns into the physics' pad force
-        (vt_gym.tactile.depth.law_imprint). "per_point_spring" (the model before it, kept to reproduce earlier
-        results): the pads give through Bullet's spring of ``gel_contact_stiffness_n_m`` per contact point, the
-        ridges are image-only, and the DIGIT renders the geometric overlap whatever the force.
+    gel_model: which gel model the DIGIT images share with the pads (docs/gel.md). "elastic_layer" (the default):
+        the DIGIT renders the indentation that the elastic-layer law (vt_gym.sim.gel_law) turns into the physics'
+        pad force (vt_gym.tactile.depth.law_imprint). "per_point_spring" (the model before it, kept to reproduce
+        earlier results): the DIGIT renders the geometric overlap whatever the force. In both the pads give through
+        Bullet's spring of ``gel_contact_stiffness_n_m`` per contact point, and the rough connector's ridges are
+        image-only unless ``ridges_collide=True`` (vt_gym.sim.rigid.connector).
 
     Ranges: stiffness, damping and friction are non-negative (a stiffness of zero grips nothing); the force and speed
     limits stop at the Franka's own (datasheet: 140 N maximum grasping force, 0.05 m/s hand, 1.7 m/s Cartesian) with
