@@ -5,7 +5,9 @@ Three objects of the same size are measured, because they take different geometr
 like the egg) and as a concave triangle mesh (PyBullet ``rayTestBatch``, what a mesh connector costs).
 "contact" frames have the sphere pressed 1 mm into the gel and sliding on a small circle (the imprint moves every
 frame); "no contact" frames have it hovering 0.2 mm above the gel, inside the sensing volume, so the candidate
-search and geometry still run. The finger is like the robot's: a 3 mm pad with the housing behind it. One thread
+search and geometry still run. The sphere is placed without a physics contact, so these frames take the geometric
+overlap path (``gel_model="per_point_spring"``); the elastic layer's cost is in the worst-case episodes below. The
+finger is like the robot's: a 3 mm pad with the housing behind it. One thread
 (OpenCV threads set to 1, ``numThreads=1`` for the rays); ``fps`` is wall clock, ``cpu_fps`` is per CPU second of
 this process (the number that matters on a busy machine).
 

@@ -84,7 +84,7 @@ class TactileManipulationEnv(gym.Env):
         self.tactile_size = (tactile.width, tactile.height)
         # One gel: the DIGITs follow the robot's gel model; a tactile_gel_model of its own would split them again.
         if "tactile_gel_model" in overrides and tactile.digit.gel_model != spec.robot.gel_model:
-            raise ValueError(f"tactile_gel_model follows gel_model (the pads and the DIGITs share one gel): pass "
+            raise ValueError(f"tactile_gel_model follows gel_model (the DIGITs render the robot's gel model): pass "
                              f"gel_model={tactile.digit.gel_model!r} instead, got tactile_gel_model="
                              f"{tactile.digit.gel_model!r} with gel_model={spec.robot.gel_model!r}")
         self._digit_config = dataclasses.replace(tactile.digit, gel_model=spec.robot.gel_model)

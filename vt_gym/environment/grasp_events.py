@@ -7,8 +7,8 @@ Policy-agnostic definitions (the rule-based baseline and a learned policy are me
 - ``grip``: from contact on, the first step in which the gripper's width target does not decrease: the policy has
   stopped closing on the object. Its width and time are those of the last closing step before it (what the policy
   saw when it decided to stop; the contact step's if it never closed), the reference of % compression. For the
-  paper's controller this is its tactile touch: it stops the gripper there, sometimes a step or two before both
-  fingers carry a contact force;
+  paper's controller this is its tactile touch: it stops the gripper there (with ``gel_model="per_point_spring"``
+  sometimes a step or two before both fingers carry a contact force);
 - ``tighten``: every later run of steps in which the width target decreases again. The paper's controller tightens
   once per detected slip, so tightenings are Table I's slip count for it, and a slips-equivalent for any policy;
 - ``compression_pct``: 100 (grip width - current width) / grip width (the contact width until a grip exists).

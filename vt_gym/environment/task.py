@@ -157,8 +157,9 @@ class Task:
     def _grasp_events(self, scene: Scene, time_s: float, gels_touched: Sequence[bool] | None) -> list[dict[str, Any]]:
         if self._tracker is None:
             return []
-        # A finger touches when Bullet reports a contact force or the object indents its gel: the DIGIT's compliant
-        # gel is indented (and its image changes) a little before Bullet's rigid pad contact carries a force.
+        # A finger touches when Bullet reports a contact force or the object indents its gel: with
+        # gel_model="per_point_spring" the gel can show the object a little before the pad contact carries a force
+        # (on the elastic layer an imprint needs a force, so the two agree).
         forces = scene.grip.normal_forces_n.tolist()
         touched = gels_touched or (False,) * len(forces)
         in_contact = all(f > 0.0 or gel for f, gel in zip(forces, touched))

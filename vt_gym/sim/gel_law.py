@@ -3,7 +3,8 @@
 A thin elastic layer on a rigid base, pressed by a body much wider than it is thick, behaves as an elastic (Winkler)
 foundation: each point's pressure depends on its own indentation only, p = E* d / t with E* = E / (1 - nu^2)
 (Johnson, Contact Mechanics, 1985, Sec. 5.9, "the elastic foundation model"). The one law gives both the force on
-the finger (the pressure integrated over the indented area) and, inverted, the indentation a given force makes.
+the finger (the pressure integrated over the indented area) and, inverted, the indentation a given force makes. In
+vt-gym the force comes from the physics and the law is used inverted (vt_gym.tactile.depth.law_imprint).
 
 Known limit: the foundation ignores the lateral coupling of the layer (its shear), so the indentation ends sharply
 at the contact's edge instead of spreading; and for nu -> 0.5 a bonded incompressible layer is stiffer than
@@ -17,8 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# The gel models a DIGIT and the robot can follow (RobotParams.gel_model, DigitConfig.gel_model): Bullet's spring per
-# contact point with the geometric overlap rendered (the default), or this module's elastic layer (docs/gel.md).
+# The gel models a DIGIT and the robot can follow (RobotParams.gel_model, DigitConfig.gel_model): this module's
+# elastic layer, the imprint solved from the pad's force (the default), or the geometric overlap rendered whatever the
+# force (per_point_spring, the earlier model). In both the pads give through Bullet's spring per contact point
+# (docs/gel.md).
 PER_POINT_SPRING = "per_point_spring"
 ELASTIC_LAYER = "elastic_layer"
 GEL_MODELS = (PER_POINT_SPRING, ELASTIC_LAYER)

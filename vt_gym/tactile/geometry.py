@@ -2,7 +2,8 @@
 
 This is the only tactile part that talks to PyBullet (through :mod:`vt_gym.tactile.depth`). An object surface
 point at gel height z < 0 indents the gel by -z, clipped to the gel thickness; the gel pad behind z = 0 is a rigid
-box with soft contact, so rigid objects really interpenetrate it by 0.1-2 mm. Each touching link is measured by
+box with soft contact, so rigid objects really interpenetrate it by 0.1-2 mm (on the default elastic layer this
+overlap gives only the imprint's shape, see below). Each touching link is measured by
 the depth source that fits what it is made of:
 
 * analytic shapes (spheres, boxes, capsules, cylinders, compounds of them, a convex mesh's hull): exact
@@ -10,7 +11,8 @@ the depth source that fits what it is made of:
   (``ShapeFieldSource``);
 * everything else (concave meshes, compounds with meshes, planes, heightfields): PyBullet's rays, through a
   height field per rigid body (``depth.ray_sources.RayFieldSource``) or cast every frame (``MeshRaySource``);
-* FEM soft bodies: node splats plus Hertz contacts (``depth.soft_contact.SoftBodySource``).
+* FEM soft bodies: node splats plus an imprint from the contact force (the elastic layer's sphere, or Hertz
+  contacts with the per-point model; ``depth.soft_contact.SoftBodySource``).
 
 With ``config.gel_model == "elastic_layer"`` a rigid body's overlap only gives the imprint's shape: its depth is
 lowered until the elastic-layer law integrates it to the body's normal force on this gel's pad link

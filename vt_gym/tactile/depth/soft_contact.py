@@ -1,9 +1,10 @@
-"""Depth source of FEM soft bodies, which PyBullet's rays do not hit: node splats plus a Hertz imprint per contact.
+"""Depth source of FEM soft bodies, which PyBullet's rays do not hit: node splats plus an imprint from the force.
 
 PyBullet holds a pressed soft node one collision margin off a rigid surface whatever the force, so the nodes'
 geometry alone leaves (almost) no imprint; the pressure shows instead through the soft contacts PyBullet reports on
-the gel, each treated as a Hertz contact under its own normal force (footprint and depth from the force and both
-materials).
+the gel. On the elastic layer (the default) the fruit's whole normal force on the gel makes the law's imprint of a
+sphere of the fruit's radius; with ``gel_model="per_point_spring"`` each contact is a Hertz contact under its own
+normal force (footprint and depth from the force and both materials).
 """
 
 from __future__ import annotations
