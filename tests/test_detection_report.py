@@ -15,6 +15,7 @@ import pytest
 
 from vt_gym.cli import main
 from vt_gym.detection.optical_flow import OpticalFlowDetector
+from vt_gym.evaluation.detection_ratios import frame_ratios, ratio_markdown, ratio_spread
 from vt_gym.evaluation.detection_report import DEFAULT_SWEEP, parse_sweep, sweep_points
 from vt_gym.evaluation.detection_scoring import (
     Interval,
@@ -195,6 +196,24 @@ def test_score_episode_per_grasp_and_per_finger():
     assert [t.latency_frames for t in s["touch"]] == [1, 2]
     assert s["grasp_touch"].latency_frames == 2  # both touching at 4, both detected at 6
     assert math.isclose(s["slipping_time_active_s"], 0.7)  # steps 10-14 and 30-31 slipping while active
+
+
+def test_the_change_ratio_is_split_into_slipping_and_holding_manipulate_frames():
+    # the detector runs 5-40; the left finger slips 10-12, the right 30-31; left ratios rise over the steps, the right
+    # sensor has no ratio before its reference (None) and a spike at 45, outside MANIPULATE
+    rec = _record(50, [[(10, 12)], [(30, 31)]], [[(3, 49)], [(4, 49)]], (5, 40), [], [4, 6])
+    left = [k / 100.0 for k in range(50)]
+    right = [None] * 5 + [0.0] * 45
+    right[45] = 0.9
+    right[11] = 0.5  # the larger sensor's counts
+    rec["series"]["ratio"] = [left, right]
+    slipping, holding = frame_ratios(rec)
+    assert slipping.tolist() == [0.10, 0.5, 0.12, 0.30, 0.31]
+    assert holding.size == 36 - 5 and holding.max() == 0.40
+    row = ratio_spread([rec, {**rec, "point": "tau_d_ini=0.02"}])  # sweep points are not pooled in
+    assert len(row) == 1 and (row[0]["episodes"], row[0]["slipping_frames"]) == (1, 5)
+    assert row[0]["slipping_max"] == 0.5 and row[0]["holding_max"] == 0.40
+    assert "| synthetic | 1 | 5 | 0.500 / " in "\n".join(ratio_markdown(row))
 
 
 def test_plugin_traces_and_the_replica_check():
@@ -381,8 +400,8 @@ def test_detection_report_end_to_end(tmp_path, capsys):
             "--workers", "0", "--out", str(out), "--set", "tactile_width=64", "--set", "tactile_height=48"]
     assert main(argv) == 0
     assert "| UnplugSmoothConnector | paper |" in capsys.readouterr().out
-    for name in ("episodes.jsonl", "scores.csv", "report.md", "config.json", "plots/timeline_UnplugSmoothConnector.png",
-                 "plots/sweep_precision_recall.png"):
+    for name in ("episodes.jsonl", "scores.csv", "ratios.csv", "report.md", "config.json",
+                 "plots/timeline_UnplugSmoothConnector.png", "plots/sweep_precision_recall.png"):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
     assert [r["point"] for r in records] == ["default", "tau_d_ini=0.02"]
@@ -403,6 +422,9 @@ def test_detection_report_end_to_end(tmp_path, capsys):
     assert int(paper["detections"]) == records[0]["controller"]["slip_count"]  # one detection per reaction
     assert int(paper["touch_fingers"]) == 2 and float(paper["replica_agrees"]) == 1.0
     assert {r["point"] for r in rows} == {"default", "tau_d_ini=0.02"}
+    (ratio,) = csv.DictReader((out / "ratios.csv").open())  # the default point only
+    assert ratio["env_id"] == "vt_gym/UnplugSmoothConnector-v0" and int(ratio["holding_frames"]) > 0
+    assert 0.0 <= float(ratio["holding_max"]) <= 1.0
     with pytest.raises(SystemExit) as exc:  # an existing report is never overwritten without --force
         main(argv)
     assert exc.value.code == 2

@@ -8,9 +8,10 @@ around the defaults on a few tasks: ``tau_d_ini`` (the controller's), the DIGIT 
 and the image size (``tactile_width`` x ``tactile_height``).
 
 The output folder (new, never overwritten without ``force``) holds ``episodes.jsonl`` (one line per episode: the
-compact time series and every detection), ``scores.csv`` (per sweep point, task and detector), ``report.md`` (the
-tables), ``config.json`` and ``plots/`` (a timeline per task: true slip speed per finger against the detections and
-the threshold; precision and recall over the sweep).
+compact time series and every detection), ``scores.csv`` (per sweep point, task and detector), ``ratios.csv``
+(the paper's change ratio while slipping and while holding, per task: :mod:`vt_gym.evaluation.detection_ratios`),
+``report.md`` (the tables), ``config.json`` and ``plots/`` (a timeline per task: true slip speed per finger
+against the detections and the threshold; precision and recall over the sweep).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from vt_gym.evaluation.detection_episode import DetectionJob, run_detection_episode
+from vt_gym.evaluation.detection_ratios import ratio_markdown, ratio_spread, write_ratios_csv
 from vt_gym.evaluation.detection_scoring import DEFAULT_LATE_S, DEFAULT_MERGE_GAP_S
 from vt_gym.evaluation.detection_summary import (
     pooled,
@@ -60,7 +62,7 @@ DEFAULT_SWEEP: dict[str, tuple[Any, ...]] = {
     "resolution": ((160, 120), (320, 240)),
 }
 SWEEP_AXES = ("tau_d_ini", "noise", "resolution")
-OUTPUT_FILES = ("episodes.jsonl", "scores.csv", "report.md", "config.json")
+OUTPUT_FILES = ("episodes.jsonl", "scores.csv", "ratios.csv", "report.md", "config.json")
 
 
 @dataclass(frozen=True)
@@ -250,9 +252,11 @@ def detection_report(
     sweep_rows = pooled(records, sweep_ids, sweep_seed_list, **score_kwargs) if points_by_task else []
     rows_default = [r for r in rows if r["point"] == "default"]
     write_rows_csv(out / "scores.csv", rows + sweep_rows)  # per task at every point, then pooled over the sweep
+    ratios = ratio_spread(records)
+    write_ratios_csv(out / "ratios.csv", ratios)
     wall = time.perf_counter() - t0
-    (out / "report.md").write_text(_markdown(rows_default, sweep_rows, records, seeds, sweep_ids, sweep_seed_list,
-                                             specs, wall, workers, late_s, merge_gap_s))
+    (out / "report.md").write_text(_markdown(rows_default, sweep_rows, ratios, records, seeds, sweep_ids,
+                                             sweep_seed_list, specs, wall, workers, late_s, merge_gap_s))
     if make_plots:
         from vt_gym.evaluation import detection_plots
 
@@ -294,7 +298,8 @@ def _run(jobs: Sequence[DetectionJob], workers: int) -> Iterator[dict[str, Any]]
 
 
 def _markdown(rows: Sequence[Mapping[str, Any]], sweep_rows: Sequence[Mapping[str, Any]],
-              records: Sequence[Mapping[str, Any]], seeds: Sequence[int], sweep_ids: Sequence[str],
+              ratios: Sequence[Mapping[str, Any]], records: Sequence[Mapping[str, Any]], seeds: Sequence[int],
+              sweep_ids: Sequence[str],
               sweep_seeds: Sequence[int], specs: Sequence[DetectorSpec], wall_s: float, workers: int,
               late_s: float, merge_gap_s: float) -> str:
     agree = [r for r in rows if r["detector"] == "paper" and r["replica_agrees"] is not None]
@@ -325,6 +330,14 @@ def _markdown(rows: Sequence[Mapping[str, Any]], sweep_rows: Sequence[Mapping[st
         f"- wall time {wall_s:.0f} s for {len(records)} episodes ("
         f"{'in one process' if workers == 0 else f'{workers} worker processes'}, "
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores)",
+        "",
+        "## The change ratio while slipping and while holding",
+        "",
+        "The paper's change ratio in the controller's MANIPULATE frames (the larger of the two sensors'), where a "
+        "finger truly slips and where neither does, the seeds pooled: a slip threshold separates the two only "
+        "where the holding frames stay below it and the slips rise above it.",
+        "",
+        *ratio_markdown(ratios),
         "",
     ]
     if sweep_rows:

@@ -31,13 +31,14 @@ from vt_gym.evaluation.detection_scoring import (
     true_intervals,
 )
 from vt_gym.evaluation.selection import short_name
+from vt_gym.policies.paper_controller import ControllerState
 
 __all__ = ["ROW_FIELDS", "DetectorTrace", "detector_traces", "pooled", "replica_agrees", "score_episode", "summarize",
            "summary_markdown", "sweep_markdown", "write_rows_csv"]
 
 PAPER = "paper"
 REPLICA = "paper"  # the plug-in name of the re-run paper detector
-MANIPULATE, CLOSE = 4, 2
+MANIPULATE = int(ControllerState.MANIPULATE)
 
 
 @dataclass(frozen=True)

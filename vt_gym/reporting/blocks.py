@@ -32,6 +32,7 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "robustness-summary": results_tables.robustness_summary,
     "detection": results_tables.detection,
     "detection-sweep": results_tables.detection_sweep,
+    "detection-ratios": results_tables.detection_ratios,
     "learned": results_tables.learned,
     "shipped-models": results_tables.shipped_models,
     "speed-env": speed_tables.speed_env,

@@ -14,6 +14,7 @@ TABLE1_SIM = "baselines/results/table1_sim.csv"
 TABLE1_PAPER = "baselines/table1_paper.csv"
 ROBUSTNESS = "baselines/robustness"
 DETECTION_SCORES = "baselines/detection_report/scores.csv"
+DETECTION_RATIOS = "baselines/detection_report/ratios.csv"
 LEARNED = "baselines/learned"
 MODELS = "baselines/models"
 # Table I on the earlier default gel, per point springs (`vt-gym evaluate --set gel_model=per_point_spring` gives it)
@@ -162,6 +163,21 @@ def detection(root: Path) -> str:
             f"| {r['misses']} | {_ratio(r['precision'])} | {_ratio(r['recall'])} | {_ratio(r['f1'])} "
             f"| {_ms_pair(r['latency_median_ms'], r['latency_p90_ms'])} "
             f"| {_ms_pair(r['touch_latency_median_ms'], r['touch_latency_p90_ms'])} | {touches} |")
+    return "\n".join(lines)
+
+
+def detection_ratios(root: Path) -> str:
+    """Per task: the paper's change ratio while a finger truly slips and while the grasp holds (MANIPULATE frames)."""
+    def pair(high: str, p99: str) -> str:
+        a, b = number(high), number(p99)
+        return "-" if a is None or b is None else f"{a:.3f} / {b:.3f}"
+
+    lines = ["| task | slipping frames | change ratio max / p99, slipping | holding frames "
+             "| change ratio max / p99, holding |", "|---|---|---|---|---|"]
+    for r in read_csv(root / DETECTION_RATIOS):
+        lines.append(f"| {short_task(r['env_id'])} | {r['slipping_frames']} "
+                     f"| {pair(r['slipping_max'], r['slipping_p99'])} | {r['holding_frames']} "
+                     f"| {pair(r['holding_max'], r['holding_p99'])} |")
     return "\n".join(lines)
 
 
