@@ -123,3 +123,15 @@ def test_grip_trace_refuses_an_assignment_without_a_value():
 
     with pytest.raises(SystemExit, match="KEY=VALUE expects key=value"):
         main(["UnplugSmoothConnector", "0", "tactile_width"])
+
+
+def test_tactile_bench_repeats_each_task_and_reports_every_runs_median():
+    from vt_gym.bench.tactile_bench import format_worst_case, run_worst_case_bench
+
+    (row,) = run_worst_case_bench(steps=4, env_ids=("vt_gym/LiftGlass-v0",), warmup_steps=2, repeat=2)
+    assert row["runs"] == 2 and len(row["run_medians_ms"]) == 2
+    assert row["frames"] % 2 == 0 and row["frames"] >= 2 * 2 * 4  # two DIGITs, every step of both runs
+    assert all(m > 0.0 for m in row["run_medians_ms"])
+    assert "| LiftGlass-v0 |" in format_worst_case([row])
+    with pytest.raises(ValueError, match="repeat"):
+        run_worst_case_bench(steps=1, env_ids=("vt_gym/LiftGlass-v0",), warmup_steps=1, repeat=0)

@@ -97,9 +97,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     else:
         from vt_gym.bench.tactile_bench import format_bench, run_tactile_bench
 
-        rows = run_tactile_bench(seconds=args.seconds)
+        rows = run_tactile_bench(seconds=args.seconds, repeat=args.repeat)
         print(format_bench(rows))
         workload = {"spheres_wall_s_per_size": args.seconds, "worst_case": "exploring policy, both DIGITs, 300 steps",
+                    "worst_case_runs": args.repeat,
                     "tasks": sorted({r["env_id"] for r in rows if "env_id" in r})}
     if args.out is not None:
         from vt_gym.reporting.bench_record import bench_record, write_bench_json
@@ -315,7 +316,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--tactile", choices=["on", "off", "both"], default="both", help="env bench: render the DIGITs?")
     bench.add_argument("--repeat", type=_positive_int, default=1,
-                       help="env bench: runs per task; the median is reported with the spread")
+                       help="env and tactile bench: runs per task; the median is reported with the spread")
     bench.add_argument("--policy", nargs="+", choices=["auto", "explore", "baseline", "scripted"], default=["auto"],
                        help="env bench: who drives the episodes (one or more); auto = the exploring policy with the "
                             "DIGITs on and off and the paper's baseline with them on (it needs their images)")

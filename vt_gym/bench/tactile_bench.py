@@ -63,9 +63,10 @@ def _measure(sensor: DigitSensor, client: BulletClient, sphere: int, z: float, s
 
 def run_tactile_bench(sizes: tuple[tuple[int, int], ...] = ((320, 240), (640, 480), (160, 120)),
                       seconds: float = 3.0, objects: tuple[str, ...] = OBJECTS,
-                      worst_case_steps: int = 300) -> list[dict]:
+                      worst_case_steps: int = 300, repeat: int = 1) -> list[dict]:
     """Contact and no-contact fps per image size and object; ``seconds`` is the budget per size. Then, unless
-    ``worst_case_steps`` is 0, the worst-case rows of :func:`run_worst_case_bench` (they carry an ``env_id``)."""
+    ``worst_case_steps`` is 0, the worst-case rows of :func:`run_worst_case_bench` (they carry an ``env_id``),
+    ``repeat`` runs per task."""
     cv2.setNumThreads(1)
     rows = []
     for width, height in sizes:
@@ -92,7 +93,7 @@ def run_tactile_bench(sizes: tuple[tuple[int, int], ...] = ((320, 240), (640, 48
                 "machine": _machine(),
             })
     if worst_case_steps > 0:
-        rows += run_worst_case_bench(worst_case_steps)
+        rows += run_worst_case_bench(worst_case_steps, repeat=repeat)
     return rows
 
 
@@ -149,25 +150,36 @@ def _explore(env_id: str, steps: int, seed: int) -> tuple[list[tuple[float, bool
 
 
 def run_worst_case_bench(steps: int = 300, env_ids: tuple[str, ...] | None = None, seed: int = 0,
-                         warmup_steps: int = 40) -> list[dict]:
+                         warmup_steps: int = 40, repeat: int = 1) -> list[dict]:
     """Per task: ms per DigitSensor frame (all, contact) and per sensor construction, over ``steps`` env steps of
-    the exploring policy with both DIGITs on (320x240).
+    the exploring policy with both DIGITs on (320x240), ``repeat`` runs of the same seeded steps.
 
     A first pass of ``warmup_steps`` per task loads the compiled kernels (once per process; the slowest frame and
     construction of that pass are ``first_frame_ms``/``first_construction_ms``), then each task is timed afresh.
+    The runs go round the tasks (task 1, task 2, ..., then again), so that a slow spell of a shared VM falls on
+    several tasks rather than on all runs of one; the statistics pool every run's frames, and ``run_medians_ms``
+    gives each run's median (their spread is the VM's run-to-run variation).
     """
     import vt_gym
 
+    if repeat < 1:
+        raise ValueError(f"repeat must be >= 1, got {repeat}")
     cv2.setNumThreads(1)
     ids = env_ids or tuple(vt_gym.ENV_IDS)
     first = {env_id: _explore(env_id, warmup_steps, seed + 1) for env_id in ids}
+    runs: dict[str, list[tuple[list[tuple[float, bool]], list[float]]]] = {env_id: [] for env_id in ids}
+    for _ in range(repeat):
+        for env_id in ids:
+            runs[env_id].append(_explore(env_id, steps, seed))
     rows = []
     for env_id in ids:
-        frames, builds = _explore(env_id, steps, seed)
+        frames = [f for run, _ in runs[env_id] for f in run]
+        builds = [b for _, run_builds in runs[env_id] for b in run_builds]
         contact = [t for t, c in frames if c]
         warm_frames, warm_builds = first[env_id]
         rows.append({
             "env_id": env_id, "frames": len(frames), "contact_ratio": len(contact) / max(1, len(frames)),
+            "runs": repeat, "run_medians_ms": [_stats_ms([t for t, _ in run])["median_ms"] for run, _ in runs[env_id]],
             "all": _stats_ms([t for t, _ in frames]), "contact": _stats_ms(contact),
             "construction": _stats_ms(builds),
             "first_frame_ms": 1e3 * max((t for t, _ in warm_frames), default=0.0),
@@ -178,13 +190,15 @@ def run_worst_case_bench(steps: int = 300, env_ids: tuple[str, ...] | None = Non
 
 def format_worst_case(rows: list[dict]) -> str:
     """A Markdown table of the worst-case rows."""
-    lines = ["| task | frames (contact) | ms/frame median / p95 / max | contact frames median / p95 / max "
-             "| DigitSensor() ms median / max (n) | first frames / construction ms |", "|---|---|---|---|---|---|"]
+    lines = ["| task | frames (contact) | ms/frame median / p95 / max | run medians | contact frames median / p95 / "
+             "max | DigitSensor() ms median / max (n) | first frames / construction ms |",
+             "|---|---|---|---|---|---|---|"]
     for r in rows:
         a, c, b = r["all"], r["contact"], r["construction"]
+        medians = " ".join(f"{m:.3f}" for m in r.get("run_medians_ms", [a["median_ms"]]))
         lines.append(
             f"| {r['env_id'].split('/')[-1]} | {r['frames']} ({r['contact_ratio']:.0%}) "
-            f"| {a['median_ms']:.3f} / {a['p95_ms']:.3f} / {a['max_ms']:.2f} "
+            f"| {a['median_ms']:.3f} / {a['p95_ms']:.3f} / {a['max_ms']:.2f} | {medians} "
             f"| {c['median_ms']:.3f} / {c['p95_ms']:.3f} / {c['max_ms']:.2f} "
             f"| {b['median_ms']:.2f} / {b['max_ms']:.2f} ({b['n']}) "
             f"| {r['first_frame_ms']:.1f} / {r['first_construction_ms']:.1f} |")

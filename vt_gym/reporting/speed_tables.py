@@ -38,14 +38,16 @@ def speed_env(root: Path) -> str:
     w = record["workload"]
     reference = w.get("panda_gym_reference")  # `--panda-gym`: steps/s as a ratio to panda-gym's in the same run
     ratio_head, ratio_rule = (" x panda-gym |", "---|") if reference else ("", "")
-    lines = ["| task | DIGITs | policy | ms/step | resets | ms/reset | env steps/s | RTF | RTF with policy "
-             f"| policy ms/step | first reset [s] |{ratio_head}", "|---" * 11 + "|" + ratio_rule]
+    lines = ["| task | DIGITs | policy | ms/step | resets | ms/reset | env steps/s | RTF (min-max over runs) "
+             f"| RTF with policy | policy ms/step | first reset [s] |{ratio_head}", "|---" * 11 + "|" + ratio_rule]
     for r in record["rows"]:
         ratio = f" {_f(r.get('ratio_to_panda_gym'), 2)} |" if reference else ""
+        spread = (f" ({_f(r['real_time_factor_min'], 1)}-{_f(r['real_time_factor_max'], 1)})"
+                  if r.get("runs", 1) > 1 and "real_time_factor_min" in r else "")
         lines.append(
             f"| {short_task(r['env_id'])} | {'on' if r['tactile'] else 'off'} | {r['policy']} "
             f"| {_f(r['ms_per_step'], 2)} | {r['resets']} | {_f(r['ms_per_reset'], 1)} "
-            f"| {_f(r['control_steps_per_s'], 0)} | {_f(r['real_time_factor'], 1)} "
+            f"| {_f(r['control_steps_per_s'], 0)} | {_f(r['real_time_factor'], 1)}{spread} "
             f"| {_f(r['real_time_factor_with_policy'], 1)} | {_f(r['policy_ms_per_step'], 2)} "
             f"| {_f(r['first_reset_s'], 3)} |{ratio}")
     lines += ["", f"{w['simulated_s_per_run']:g} simulated s per row, {w['repeat']} run(s). {provenance(record)}"]
@@ -70,12 +72,14 @@ def speed_tactile(root: Path) -> str:
         lines.append(f"| {r['width']}x{r['height']} | {r['object']} | {r['contact_ms']:.2f} "
                      f"| {r['contact_fps']:.0f} ({r['contact_cpu_fps']:.0f}) | {r['no_contact_fps']:.0f} "
                      f"| {r['rays_per_contact_frame']:.0f} |")
-    lines += ["", "| task | frames (in contact) | ms/frame median / p95 / max | `DigitSensor()` ms median |",
-              "|---|---|---|---|"]
+    lines += ["", "| task | frames (in contact) | ms/frame median / p95 / max | run medians min-max (runs) "
+              "| `DigitSensor()` ms median |", "|---|---|---|---|---|"]
     for r in tasks:
         a = r["all"]
+        medians = r.get("run_medians_ms") or [a["median_ms"]]
         lines.append(f"| {short_task(r['env_id'])} | {r['frames']} ({r['contact_ratio']:.0%}) "
                      f"| {_f(a['median_ms'], 3)} / {_f(a['p95_ms'], 3)} / {_f(a['max_ms'], 2)} "
+                     f"| {_f(min(medians), 3)}-{_f(max(medians), 3)} ({len(medians)}) "
                      f"| {_f(r['construction']['median_ms'], 2)} |")
     lines += ["", f"CPU time of the rendering thread, 320x240 unless stated. {provenance(record)}"]
     return "\n".join(lines)
