@@ -22,6 +22,7 @@ from vt_gym.evaluation.detection_scoring import (
     MatchResult,
     detection_steps,
     either,
+    flags_from_runs,
     latency_stats,
     match_detections,
     merge_intervals,
@@ -54,6 +55,8 @@ def flags(n: int, *spans: tuple[int, int]) -> list[bool]:
 def test_runs_detection_steps_and_either():
     assert runs([0, 1, 1, 0, 1]) == [(1, 2), (4, 4)]
     assert runs([]) == [] and runs([1, 1]) == [(0, 1)]
+    assert flags_from_runs([(1, 2), (4, 4)], 6) == [False, True, True, False, True, False]
+    assert runs(flags_from_runs(runs([0, 1, 1, 0, 1]), 5)) == [(1, 2), (4, 4)]
     assert detection_steps([0, 1, 1, 0, 0, 1, 0]) == [1, 5]  # a run of fires is one detection
     assert either([1, 0, 0], [0, 0, 1]) == [True, False, True]
     with pytest.raises(ValueError, match="lengths differ"):

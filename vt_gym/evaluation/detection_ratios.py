@@ -17,18 +17,12 @@ from typing import Any
 
 import numpy as np
 
+from vt_gym.evaluation.detection_scoring import flags_from_runs
 from vt_gym.evaluation.selection import short_name
 from vt_gym.policies.paper_controller import ControllerState
 
 RATIO_FIELDS = ("env_id", "episodes", "slipping_frames", "holding_frames", "slipping_max", "slipping_p99",
                 "holding_max", "holding_p99")
-
-
-def _flags(runs: Sequence[Sequence[int]], n: int) -> np.ndarray:
-    flags = np.zeros(n, bool)
-    for a, b in runs:
-        flags[int(a):int(b) + 1] = True
-    return flags
 
 
 def frame_ratios(record: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
@@ -37,7 +31,7 @@ def frame_ratios(record: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
     s = record["series"]
     n = int(record["steps"])
     ratio = np.array([[0.0 if v is None else float(v) for v in sensor] for sensor in s["ratio"]]).max(axis=0)
-    slipping = np.logical_or.reduce([_flags(runs, n) for runs in s["slipping_runs"]])
+    slipping = np.logical_or.reduce([np.array(flags_from_runs(runs, n)) for runs in s["slipping_runs"]])
     active = np.asarray(s["state"]) == int(ControllerState.MANIPULATE)
     return ratio[active & slipping], ratio[active & ~slipping]
 

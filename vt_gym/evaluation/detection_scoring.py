@@ -56,6 +56,7 @@ __all__ = [
     "TouchScore",
     "detection_steps",
     "either",
+    "flags_from_runs",
     "latency_stats",
     "match_detections",
     "merge_intervals",
@@ -105,6 +106,15 @@ def runs(flags: Iterable[bool]) -> list[tuple[int, int]]:
             start = None
     if start is not None:
         out.append((start, k))
+    return out
+
+
+def flags_from_runs(run_list: Iterable[Sequence[int]], n: int) -> list[bool]:
+    """The inverse of :func:`runs`: ``n`` flags, True on every step of the inclusive ``(first, last)`` runs."""
+    out = [False] * n
+    for a, b in run_list:
+        for k in range(int(a), int(b) + 1):
+            out[k] = True
     return out
 
 

@@ -23,6 +23,7 @@ from vt_gym.evaluation.detection_scoring import (
     TouchScore,
     detection_steps,
     either,
+    flags_from_runs,
     latency_stats,
     match_detections,
     precision_recall_f1,
@@ -51,14 +52,6 @@ class DetectorTrace:
     fires: list[list[bool]]
 
 
-def _from_runs(run_list: Sequence[Sequence[int]], n: int) -> list[bool]:
-    out = [False] * n
-    for a, b in run_list:
-        for k in range(int(a), int(b) + 1):
-            out[k] = True
-    return out
-
-
 def detector_traces(record: Mapping[str, Any]) -> dict[str, DetectorTrace]:
     """The controller's own detections as ``paper`` and every plug-in but the replica by its name."""
     n = int(record["steps"])
@@ -72,7 +65,7 @@ def detector_traces(record: Mapping[str, Any]) -> dict[str, DetectorTrace]:
         if name == REPLICA:
             continue
         out[name] = DetectorTrace(name, list(p["touch_steps"]) if p["detects_touch"] else None,
-                                  [_from_runs(r, n) for r in p["fire_runs"]])
+                                  [flags_from_runs(r, n) for r in p["fire_runs"]])
     return out
 
 
@@ -84,7 +77,7 @@ def replica_agrees(record: Mapping[str, Any]) -> bool | None:
     ctrl = record["controller"]
     n = int(record["steps"])
     own = [[int(k) for k, fired in ctrl["slip_steps"] if fired[i]] for i in range(2)]
-    replica = [[k for k, f in enumerate(_from_runs(r, n)) if f] for r in p["fire_runs"]]
+    replica = [[k for k, f in enumerate(flags_from_runs(r, n)) if f] for r in p["fire_runs"]]
     return list(p["touch_steps"]) == list(ctrl["touch_steps"]) and own == replica
 
 
@@ -92,8 +85,8 @@ def _truth(record: Mapping[str, Any]) -> tuple[list[float], list[list[bool]], li
     s = record["series"]
     n = int(record["steps"])
     time_s = [float(t) for t in s["time_s"]]
-    slipping = [_from_runs(r, n) for r in s["slipping_runs"]]
-    touching = [_from_runs(r, n) for r in s["touching_runs"]]
+    slipping = [flags_from_runs(r, n) for r in s["slipping_runs"]]
+    touching = [flags_from_runs(r, n) for r in s["touching_runs"]]
     active = [st == MANIPULATE for st in s["state"]]
     return time_s, slipping, touching, active
 
