@@ -116,6 +116,7 @@ def test_grip_trace_reports_each_pads_contact_points_and_force(capsys):
     forces = [float(part.split()[0]) for part in last_pads[1:]]
     assert len(counts) == 2 and min(counts) > 0 and min(forces) > 0.0
     assert lines[-1].startswith("vt_gym/UnplugSmoothConnector-v0 seed 0: 450 steps")
+    assert sum("(closing ended)" in line for line in lines) == 1  # the touch stopped the closing
 
 
 def test_grip_trace_refuses_an_assignment_without_a_value():

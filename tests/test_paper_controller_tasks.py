@@ -14,7 +14,7 @@ RIGID = list(RIGID_IDS)
 RIGID_BASELINE = pytest.mark.xdist_group("rigid-baseline")
 # A known failure of the elastic-layer default: the rough plug's seed 0 stays in its socket until the horizon.
 ROUGH_SEED0_FAILS = pytest.mark.xfail(strict=True, reason=(
-    "on the elastic-layer gel the rough connector's seed 0 tightens until the width target is 0 (clamped, about 90 s "
+    "on the elastic-layer gel the rough connector's seed 0 tightens until the width target is 0 (clamped, 84 s "
     "in): the grip (6-9 N per finger) then holds the plug but does not pull it out of its socket within the 300 s "
     "horizon (the Franka Hand's force-controlled grasp is issue 26; docs/results/table1.md)"))
 

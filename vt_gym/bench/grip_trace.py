@@ -23,16 +23,18 @@ from vt_gym.policies import PaperController
 from vt_gym.validation.assignments import parse_assignments
 
 PERIOD_S = 10.0
-TIGHTENING_M = 5e-4  # a drop of the width target by more than this in one control step is a tightening
 
 
 class GripTrace(Recorder):
-    """Prints one line per tightening (and every ``PERIOD_S``): time, width, target, per pad (contact points, N)."""
+    """Prints one line per closing or tightening, at the step its width target stops falling (the controller lowers
+    it at the closing speed, a little every step), and every ``PERIOD_S``: time, width, target, per pad (contact
+    points, N)."""
 
     def __init__(self, env: gym.Env) -> None:
         self.env = env.unwrapped
         self.steps = 0
         self.target_m: float | None = None
+        self.falling = False  # the width target fell at the last step
 
     def pads(self) -> list[tuple[int, float]]:
         scene = self.env.scene
@@ -46,12 +48,13 @@ class GripTrace(Recorder):
     def after_step(self, obs: Any, reward: float, terminated: bool, truncated: bool, info: dict[str, Any]) -> None:
         self.steps += 1
         width, target = float(obs["gripper_width"][0]), float(obs["gripper_width_target"][0])
-        tightened = self.target_m is not None and target < self.target_m - TIGHTENING_M
+        falling = self.target_m is not None and target < self.target_m
+        tightened, self.falling = self.falling and not falling, falling
         period = round(PERIOD_S / self.env.control_dt)
         if tightened or self.steps % period == 0 or terminated or truncated:
             pads = "  ".join(f"{n:3d} points {f:6.2f} N" for n, f in self.pads())
             print(f"t {self.steps * self.env.control_dt:7.2f} s  width {width * 1e3:6.3f} mm  target "
-                  f"{target * 1e3:6.3f} mm  left/right: {pads}" + ("  (tightening)" if tightened else ""))
+                  f"{target * 1e3:6.3f} mm  left/right: {pads}" + ("  (closing ended)" if tightened else ""))
         self.target_m = target
 
 
