@@ -1,5 +1,6 @@
 """``vt-gym bench env``: real episodes (scripted or the baseline) are timed; repeated runs report median and spread."""
 
+import numpy as np
 import pytest
 
 from vt_gym.bench import bench_env_repeated, format_env_bench
@@ -136,3 +137,30 @@ def test_tactile_bench_repeats_each_task_and_reports_every_runs_median():
     assert "| LiftGlass-v0 |" in format_worst_case([row])
     with pytest.raises(ValueError, match="repeat"):
         run_worst_case_bench(steps=1, env_ids=("vt_gym/LiftGlass-v0",), warmup_steps=1, repeat=0)
+
+
+def test_drift_is_the_least_squares_slope_of_each_coordinate():
+    from vt_gym.bench.held_drift import drift_m_s
+
+    times = [0.0, 0.5, 1.0, 1.5]
+    positions = [np.array([0.001 * t, -0.002 * t + 0.01, 0.0]) for t in times]
+    assert np.allclose(drift_m_s(times, positions), [0.001, -0.002, 0.0])
+    assert np.isnan(drift_m_s([0.0], positions[:1])).all()
+
+
+@pytest.mark.episode
+def test_held_drift_grips_detaches_holds_and_carries_the_tomato():
+    """``python -m vt_gym.bench.held_drift``: the paper's controller detaches the tomato (seed 0, 13 s), then each
+    phase holds the fruit and reads its drift in the hand's frame; a held fruit creeps well under a millimetre per
+    second."""
+    from vt_gym.bench.held_drift import format_drift, measure_drift
+
+    result = measure_drift("vt_gym/DetachTomato-v0", 0, hold_s=0.5, carry_s=0.5)
+    assert result["detached"] and 0.0 < result["pull_s"] < 60.0
+    assert min(result["pad_contact_points"]) >= 1
+    assert set(result["phases"]) == {"still", "carried"}
+    for phase in result["phases"].values():
+        assert phase["held"] and not phase["ended"] and phase["seconds"] == pytest.approx(0.5, abs=0.02)
+        assert np.isfinite(phase["drift_m_s"]).all() and phase["speed_m_s"] < 1e-3
+    text = format_drift(result)
+    assert "detached after" in text and "still" in text and "carried" in text
