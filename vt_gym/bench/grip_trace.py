@@ -18,9 +18,9 @@ from typing import Any
 import gymnasium as gym
 
 import vt_gym  # noqa: F401 - registers the env ids
+from vt_gym.bench.task_args import task_seed_kwargs
 from vt_gym.evaluation.rollout import Recorder, Rollout
 from vt_gym.policies import PaperController
-from vt_gym.validation.assignments import parse_assignments
 
 PERIOD_S = 10.0
 
@@ -59,12 +59,12 @@ class GripTrace(Recorder):
 
 
 def main(argv: list[str]) -> int:
-    if len(argv) < 2:
+    args = task_seed_kwargs(argv)
+    if args is None:
         print(__doc__)
         return 2
-    task, seed = argv[0], int(argv[1])
-    env_id = task if "/" in task else f"vt_gym/{task}-v0"
-    env = gym.make(env_id, **parse_assignments(argv[2:], "KEY=VALUE"))
+    env_id, seed, env_kwargs = args
+    env = gym.make(env_id, **env_kwargs)
     try:
         trace = GripTrace(env)
         rollout = Rollout(env, PaperController.from_env(env), recorders=[trace])

@@ -4,9 +4,9 @@ Issue 26 asks that a held fruit stay where it is relative to the hand (<= 0.02 m
 The paper's controller grips the fruit and pulls until the pedicel lets go; from that step on the hand holds its
 pose and its width target for ``hold_s``, then carries the fruit straight up at 1 mm/s for ``carry_s``. The fruit's
 position is the centroid of its FEM nodes in the hand's frame (TCP origin, hand axes: y the fingers' closing
-direction, z towards the fingertips, so a negative z drift is a creep towards the palm); each phase's drift is the least-squares slope of that position over the phase, so a
-steady creep reads as its speed and a settling jolt at the phase's start weighs little. The episode's success
-distance is raised so that the carry does not end it.
+direction, z towards the fingertips, so a negative z drift is a creep towards the palm); each phase's drift is the
+least-squares slope of that position over the phase, so a steady creep reads as its speed and a settling jolt at the
+phase's start weighs little. The episode's success distance is raised so that the carry does not end it.
 
 Usage: ``python -m vt_gym.bench.held_drift TASK SEED [KEY=VALUE ...]`` (env kwargs, as ``vt-gym evaluate --set``).
 """
@@ -21,8 +21,8 @@ import gymnasium as gym
 import numpy as np
 
 import vt_gym  # noqa: F401 - registers the env ids
+from vt_gym.bench.task_args import task_seed_kwargs
 from vt_gym.policies import PaperController
-from vt_gym.validation.assignments import parse_assignments
 
 HOLD_S = 10.0
 CARRY_S = 10.0
@@ -116,12 +116,11 @@ def format_drift(result: dict[str, Any]) -> str:
 
 
 def main(argv: list[str]) -> int:
-    if len(argv) < 2:
+    args = task_seed_kwargs(argv)
+    if args is None:
         print(__doc__)
         return 2
-    task, seed = argv[0], int(argv[1])
-    env_id = task if "/" in task else f"vt_gym/{task}-v0"
-    print(format_drift(measure_drift(env_id, seed, parse_assignments(argv[2:], "KEY=VALUE"))))
+    print(format_drift(measure_drift(*args)))
     return 0
 
 
