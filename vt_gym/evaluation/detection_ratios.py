@@ -4,7 +4,7 @@ A detection threshold tau_d tells slips from a held object only if the held fram
 slips' rise above it. Per task (the report's default point, its seeds pooled), over the controller's MANIPULATE
 frames: the change ratio of the frame (the larger of the two sensors', as the controller reacts to either) where the
 ground truth says a finger slips, and where neither does. The bound of the controller's raised threshold
-(``tau_d_max``, baselines/paper_controller.toml) was chosen from these.
+(``tau_d_max``, baselines/paper_controller.toml) is read against these (docs/controller.md).
 """
 
 from __future__ import annotations
