@@ -25,6 +25,16 @@ from vt_gym.policies import PaperController
 PERIOD_S = 10.0
 
 
+def pad_contacts(scene: Any) -> list[tuple[int, float]]:
+    """Per pad (left, right): its contact points and their total normal force (N) at the last physics substep."""
+    hand = scene.robot.body_id
+    rows = []
+    for pad in scene.pad_links():
+        points = scene.client.getContactPoints(bodyA=hand, linkIndexA=pad)
+        rows.append((len(points), sum(p[9] for p in points)))
+    return rows
+
+
 class GripTrace(Recorder):
     """Prints one line per closing or tightening, at the step its width target stops falling (the controller lowers
     it at the closing speed, a little every step), and every ``PERIOD_S``: time, width, target, per pad (contact
@@ -36,15 +46,6 @@ class GripTrace(Recorder):
         self.target_m: float | None = None
         self.falling = False  # the width target fell at the last step
 
-    def pads(self) -> list[tuple[int, float]]:
-        scene = self.env.scene
-        hand = scene.robot.body_id
-        rows = []
-        for pad in scene.pad_links():
-            points = scene.client.getContactPoints(bodyA=hand, linkIndexA=pad)
-            rows.append((len(points), sum(p[9] for p in points)))
-        return rows
-
     def after_step(self, obs: Any, reward: float, terminated: bool, truncated: bool, info: dict[str, Any]) -> None:
         self.steps += 1
         width, target = float(obs["gripper_width"][0]), float(obs["gripper_width_target"][0])
@@ -52,7 +53,7 @@ class GripTrace(Recorder):
         tightened, self.falling = self.falling and not falling, falling
         period = round(PERIOD_S / self.env.control_dt)
         if tightened or self.steps % period == 0 or terminated or truncated:
-            pads = "  ".join(f"{n:3d} points {f:6.2f} N" for n, f in self.pads())
+            pads = "  ".join(f"{n:3d} points {f:6.2f} N" for n, f in pad_contacts(self.env.scene))
             print(f"t {self.steps * self.env.control_dt:7.2f} s  width {width * 1e3:6.3f} mm  target "
                   f"{target * 1e3:6.3f} mm  left/right: {pads}" + ("  (closing ended)" if tightened else ""))
         self.target_m = target

@@ -21,6 +21,7 @@ import gymnasium as gym
 import numpy as np
 
 import vt_gym  # noqa: F401 - registers the env ids
+from vt_gym.bench.grip_trace import pad_contacts
 from vt_gym.bench.task_args import task_seed_kwargs
 from vt_gym.policies import PaperController
 
@@ -77,8 +78,7 @@ def measure_drift(env_id: str, seed: int, env_kwargs: dict[str, Any] | None = No
             if terminated or truncated or steps * dt >= PULL_HORIZON_S:
                 return {"env_id": env_id, "seed": seed, "detached": False, "pull_s": steps * dt,
                         "end": info.get("damage_cause") or ("unstable" if info.get("unstable") else "horizon")}
-        points = [len(base.scene.client.getContactPoints(bodyA=base.scene.robot.body_id, linkIndexA=pad))
-                  for pad in base.scene.pad_links()]
+        points = [n for n, _ in pad_contacts(base.scene)]
         result: dict[str, Any] = {"env_id": env_id, "seed": seed, "detached": True, "pull_s": steps * dt,
                                   "pad_contact_points": points, "phases": {}}
         lift = CARRY_SPEED_M_S * dt / base.max_ee_step_m
