@@ -289,13 +289,12 @@ def press_sphere(env: Any, seed: int = 0, forces_n: Sequence[float] = PRESS_FORC
 # ---------------------------------------------------------------------------------------------- one configuration
 def press_task_kwargs(press_task: str, env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
     """The configuration's kwargs that the sphere's task takes: an object parameter of another task (the rough
-    connector's ``ridges_collide``) says nothing about a sphere on the gel, and the press leaves it out."""
-    import gymnasium as gym
+    connector's ``ridges_collide``) says nothing about a sphere on the gel, and the press leaves it out (gym.make's
+    own kwargs are kept)."""
+    from vt_gym.evaluation.selection import NON_SPEC_KWARGS, task_spec_of
 
-    from vt_gym.specs.task_spec import load_task
-
-    names = load_task(gym.spec(press_task).kwargs["task"]).override_names()
-    return {key: value for key, value in env_kwargs.items() if key in names}
+    names = task_spec_of(press_task).override_names()
+    return {key: value for key, value in env_kwargs.items() if key in names or key in NON_SPEC_KWARGS}
 
 
 def measure_configuration(label: str, tasks: Sequence[str] | None = None, seed: int = 0,

@@ -40,7 +40,7 @@ from vt_gym.evaluation.detector_plugins import DetectorSpec, resolve_detector
 from vt_gym.evaluation.progress import Progress
 from vt_gym.evaluation.report import write_jsonl, write_jsonl_line
 from vt_gym.evaluation.runner import default_out_dir, prepare_out_dir
-from vt_gym.evaluation.selection import check_env_kwargs, normalize_env_id, short_name
+from vt_gym.evaluation.selection import check_env_kwargs, normalize_env_id, short_name, task_spec_of
 
 __all__ = ["DEFAULT_SWEEP", "DEFAULT_SWEEP_TASKS", "DEFAULT_TASKS", "DetectionReport", "SweepPoint",
            "detection_report", "parse_sweep", "sweep_points"]
@@ -120,12 +120,9 @@ def _sweep_value(axis: str, text: str) -> Any:
 
 def _defaults(env_id: str) -> dict[str, Any]:
     """The default of each sweep axis for ``env_id`` (the controller's tau_d_ini, the task's DIGIT settings)."""
-    import gymnasium as gym
-
     from vt_gym.policies import load_defaults
-    from vt_gym.specs.task_spec import load_task
 
-    tactile = load_task(gym.spec(env_id).kwargs["task"]).tactile_spec
+    tactile = task_spec_of(env_id).tactile_spec
     return {"tau_d_ini": float(load_defaults()["tau_d_ini"]), "noise": float(tactile.value("noise_std")),
             "resolution": (int(tactile.width), int(tactile.height))}
 

@@ -19,6 +19,13 @@ GYM_MAKE_KWARGS = ("max_episode_steps",)  # handled by gym.make itself, not by t
 NON_SPEC_KWARGS = (*GYM_MAKE_KWARGS, "randomize")
 
 
+def task_spec_of(env_id: str) -> Any:
+    """The TaskSpec (``envs/<task>.toml``, no overrides) a registered vt-gym id is made from."""
+    from vt_gym.specs.task_spec import load_task
+
+    return load_task(gym.spec(env_id).kwargs["task"])
+
+
 def short_name(env_id: str) -> str:
     """``vt_gym/LiftEgg-v0`` -> ``LiftEgg``: the name tables, plots and file names use."""
     return env_id.split("/")[-1].removesuffix("-v0")

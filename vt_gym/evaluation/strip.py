@@ -16,7 +16,7 @@ import numpy as np
 from vt_gym.evaluation.episode import EpisodeJob, run_episode
 from vt_gym.evaluation.plots import tactile_strip
 from vt_gym.evaluation.policy_spec import resolve_policy
-from vt_gym.evaluation.selection import check_env_kwargs, normalize_env_id, short_name
+from vt_gym.evaluation.selection import NON_SPEC_KWARGS, check_env_kwargs, normalize_env_id, short_name, task_spec_of
 
 VIDEO_CODECS = {".mp4": "mp4v", ".avi": "MJPG"}
 
@@ -89,10 +89,5 @@ def record_tactile_strip(
 
 def _control_dt(env_id: str, env_kwargs: Mapping[str, Any]) -> float:
     """One video frame per control step (= one tactile frame), from the task spec with its overrides."""
-    import gymnasium as gym
-
-    from vt_gym.evaluation.selection import NON_SPEC_KWARGS
-    from vt_gym.specs.task_spec import load_task
-
-    task = load_task(gym.spec(env_id).kwargs["task"])
+    task = task_spec_of(env_id)
     return task.with_overrides(**{k: v for k, v in env_kwargs.items() if k not in NON_SPEC_KWARGS}).control_dt

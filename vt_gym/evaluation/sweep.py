@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from vt_gym.evaluation.runner import default_out_dir, episode_seeds, evaluate
-from vt_gym.evaluation.selection import check_env_kwargs, select_env_ids, short_name
+from vt_gym.evaluation.selection import check_env_kwargs, select_env_ids, short_name, task_spec_of
 
 SWEEP_CONFIG = "sweep_config.json"
 COLUMNS = ("parameter", "setting", "env_id", "value", "episodes", "success_rate", "damage_rate", "slips_mean",
@@ -45,13 +45,10 @@ class SweepPoint:
 
 def task_value(env_id: str, parameter: str) -> float:
     """A task's value of a real-valued parameter: its object's (defaults resolved) or its spec's."""
-    import gymnasium as gym
-
     import vt_gym  # noqa: F401 - registers the ids
     from vt_gym.environment.randomization import object_values
-    from vt_gym.specs.task_spec import load_task
 
-    spec = load_task(gym.spec(env_id).kwargs["task"])
+    spec = task_spec_of(env_id)
     values = object_values(spec)
     if parameter in values:
         return values[parameter]
