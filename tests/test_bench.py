@@ -164,3 +164,15 @@ def test_held_drift_grips_detaches_holds_and_carries_the_tomato():
         assert np.isfinite(phase["drift_m_s"]).all() and phase["speed_m_s"] < 1e-3
     text = format_drift(result)
     assert "detached after" in text and "still" in text and "carried" in text
+
+
+@pytest.mark.episode
+def test_env_bench_times_a_configuration_and_takes_short_names(capsys):
+    from vt_gym.cli import main
+
+    args = ["bench", "env", "--tasks", "LiftGlass", "--seconds", "0.2", "--tactile", "off", "--policy", "scripted"]
+    assert main([*args, "--env-kwarg", "gripper_command=grasp"]) == 0
+    assert "| vt_gym/LiftGlass-v0 | off | scripted |" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main([*args, "--env-kwarg", "gripper_command=clamp"])
+    assert "gripper_command must be one of ['move', 'grasp'], got 'clamp'" in capsys.readouterr().err

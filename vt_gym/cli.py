@@ -22,8 +22,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     if args.what == "env":
         import vt_gym
         from vt_gym.bench import bench_env_repeated, format_env_bench
+        from vt_gym.evaluation.selection import check_env_kwargs, normalize_env_id
 
-        ids = args.tasks or vt_gym.ENV_IDS
+        ids = [normalize_env_id(name) for name in args.tasks] if args.tasks else list(vt_gym.ENV_IDS)
+        env_kwargs = parse_assignments(args.env_kwarg, "--env-kwarg")
+        for env_id in ids:
+            check_env_kwargs(env_id, env_kwargs)
         settings = (False, True) if args.tactile == "both" else (args.tactile == "on",)
         policies = ("explore", "baseline") if args.policy == ["auto"] else tuple(dict.fromkeys(args.policy))
         if "auto" in policies:
@@ -43,7 +47,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                     if policy == "baseline" and not tactile:
                         continue  # the baseline needs the images; the other policies run without them too
                     rows.append(bench_env_repeated(env_id, tactile=tactile, seconds=args.seconds,
-                                                   repeat=args.repeat, policy=policy))
+                                                   repeat=args.repeat, policy=policy, env_kwargs=env_kwargs))
                     print(f"  {env_id} tactile={'on' if tactile else 'off'} policy={policy}: "
                           f"RTF {rows[-1].real_time_factor:.1f}", file=sys.stderr)
         if args.panda_gym:
@@ -56,7 +60,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             print("\n" + format_ratios(rows, reference))
         workload = {"policies": list(policies), "tasks": list(ids),
                     "tactile": [("on" if t else "off") for t in settings],
-                    "simulated_s_per_run": args.seconds, "repeat": args.repeat}
+                    "simulated_s_per_run": args.seconds, "repeat": args.repeat, "env_kwargs": env_kwargs}
         if reference:
             workload["panda_gym_reference"] = reference
     elif args.what == "vector":
@@ -84,6 +88,15 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         rows, workload = bench_contact(args.label, args.tasks, args.seed, parse_assignments(args.env_kwarg,
                                        "--env-kwarg"), out=args.out, note=args.note)
         print(contact_markdown({"rows": rows}))
+    elif args.what == "grip":
+        from vt_gym.bench.grip_force import bench_grip
+        from vt_gym.evaluation.selection import normalize_env_id
+        from vt_gym.reporting.grip_tables import grip_markdown
+
+        tasks = [normalize_env_id(name) for name in args.tasks or ["UnplugRoughConnector"]]
+        rows, workload = bench_grip(args.label, tasks, args.seed, parse_assignments(args.env_kwarg, "--env-kwarg"),
+                                    out=args.out)
+        print(grip_markdown({"rows": rows}))
     elif args.what == "optics":
         from vt_gym.bench.optics_bench import figure, measure
         from vt_gym.reporting.optics_tables import markdown
@@ -309,8 +322,9 @@ def build_parser() -> argparse.ArgumentParser:
                                          "'contact': force against image on every object (issue 25); "
                                          "'optics': saturation, ridge contrast and ms per frame of each optics model, "
                                          "and the figure beside TACTO's frames")
-    bench.add_argument("what", choices=["env", "tactile", "detector", "vector", "contact", "optics"])
-    bench.add_argument("--tasks", nargs="*", help="env ids (default: all registered)")
+    bench.add_argument("what", choices=["env", "tactile", "detector", "vector", "contact", "grip", "optics"])
+    bench.add_argument("--tasks", nargs="*", help="env ids or short names (default: all registered; grip bench: the "
+                       "rough connector)")
     bench.add_argument(
         "--seconds", type=float, default=20.0, help="simulated seconds per env (wall seconds for tactile)"
     )
@@ -332,10 +346,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="vector bench: DIGIT image size (default 320x240; training's default is 64x48)")
     bench.add_argument("--out", type=Path, metavar="FILE.json",
                        help="also write the rows with the machine, workload, command line and date as JSON")
-    bench.add_argument("--seed", type=int, default=0, help="contact bench: the episodes' seed")
-    bench.add_argument("--env-kwarg", action="append", metavar="KEY=VALUE", help="contact bench: an env kwarg "
-                       "of the configuration measured (repeatable)")
-    bench.add_argument("--label", default="shipped", help="contact bench: the configuration's name in --out "
+    bench.add_argument("--seed", type=int, default=0, help="contact and grip bench: the episodes' seed")
+    bench.add_argument("--env-kwarg", action="append", metavar="KEY=VALUE", help="env, contact and grip bench: an "
+                       "env kwarg of the configuration measured (repeatable)")
+    bench.add_argument("--label", default="shipped", help="contact and grip bench: the configuration's name in --out "
                        "(replaces a configuration of that name, else is appended)")
     bench.add_argument("--note", help="with --out: what else ran on the machine, e.g. 'other processes running'")
     bench.set_defaults(func=_cmd_bench)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import platform
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -76,13 +77,14 @@ class EnvBenchRow:
 
 
 def bench_env_repeated(
-    env_id: str, *, tactile: bool, seconds: float = 20.0, repeat: int = 1, policy: str = "explore"
+    env_id: str, *, tactile: bool, seconds: float = 20.0, repeat: int = 1, policy: str = "explore",
+    env_kwargs: Mapping[str, Any] | None = None,
 ) -> EnvBenchRow:
     """``bench_env`` ``repeat`` times (fresh env each): the run with the median real-time factor, and the spread."""
     if repeat < 1:
         raise ValueError(f"repeat must be a positive number of runs, got {repeat}")
-    rows = sorted((bench_env(env_id, tactile=tactile, seconds=seconds, policy=policy) for _ in range(repeat)),
-                  key=lambda r: r.real_time_factor)
+    rows = sorted((bench_env(env_id, tactile=tactile, seconds=seconds, policy=policy, env_kwargs=env_kwargs)
+                   for _ in range(repeat)), key=lambda r: r.real_time_factor)
     median = rows[len(rows) // 2]
     median.runs = repeat
     median.real_time_factor_min = rows[0].real_time_factor
@@ -91,9 +93,11 @@ def bench_env_repeated(
 
 
 def bench_env(
-    env_id: str, *, tactile: bool, seconds: float = 20.0, seed: int = 0, policy: str = "explore"
+    env_id: str, *, tactile: bool, seconds: float = 20.0, seed: int = 0, policy: str = "explore",
+    env_kwargs: Mapping[str, Any] | None = None,
 ) -> EnvBenchRow:
-    """Run ``seconds`` of simulated time of episodes of ``policy`` (one of POLICIES); time env and policy apart."""
+    """Run ``seconds`` of simulated time of episodes of ``policy`` (one of POLICIES); time env and policy apart.
+    ``env_kwargs``: gym.make's parameters of the configuration timed (e.g. ``gripper_command="grasp"``)."""
     import vt_gym  # noqa: F401 - registers the ids
     from vt_gym.evaluation.rollout import Rollout, RolloutTiming
 
@@ -104,7 +108,7 @@ def bench_env(
                          "the DIGIT images")
     clock = time.perf_counter
     t0 = clock()
-    env = gym.make(env_id, tactile_enabled=tactile)
+    env = gym.make(env_id, **{**(env_kwargs or {}), "tactile_enabled": tactile})
     make_s = clock() - t0
     try:
         # built from the spec alone (the env's step limits and task motion), the same policy before the first reset

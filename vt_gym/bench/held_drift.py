@@ -22,7 +22,7 @@ import numpy as np
 
 import vt_gym  # noqa: F401 - registers the env ids
 from vt_gym.bench.grip_trace import pad_contacts
-from vt_gym.bench.task_args import task_seed_kwargs
+from vt_gym.bench.task_args import run_measurement
 from vt_gym.policies import PaperController
 
 HOLD_S = 10.0
@@ -116,12 +116,7 @@ def format_drift(result: dict[str, Any]) -> str:
 
 
 def main(argv: list[str]) -> int:
-    args = task_seed_kwargs(argv)
-    if args is None:
-        print(__doc__)
-        return 2
-    print(format_drift(measure_drift(*args)))
-    return 0
+    return run_measurement(argv, __doc__ or "", measure_drift, format_drift)
 
 
 if __name__ == "__main__":

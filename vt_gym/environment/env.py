@@ -20,7 +20,7 @@ from vt_gym.environment.randomization import Randomization
 from vt_gym.environment.task import Task
 from vt_gym.sim.contact_truth import ContactTruth
 from vt_gym.sim.objects_base import ObjectStatus
-from vt_gym.sim.robot import WORKSPACE_HIGH_M, WORKSPACE_LOW_M
+from vt_gym.sim.robot import WORKSPACE_HIGH_M, WORKSPACE_LOW_M, width_command_low_m
 from vt_gym.sim.scene import Scene
 from vt_gym.specs.task_motion import TaskMotion
 from vt_gym.specs.task_spec import TaskSpec, load_task
@@ -44,7 +44,9 @@ class TactileManipulationEnv(gym.Env):
     """A Franka Panda with two DIGIT fingers performing one task of the paper (see envs/*.toml).
 
     Action ``Box(-1, 1, (4,))``: end-effector displacement (x, y, z) in units of ``max_ee_step_m`` and change of
-    the gripper width target in units of ``max_width_step_m`` (negative closes), per control step.
+    the gripper width target in units of ``max_width_step_m`` (negative closes), per control step. With
+    ``gripper_command="grasp"`` a narrower target on a blocked grasp asks for more force (vt_gym.sim.franka_hand);
+    ``info["gripper_grasping"]`` and ``info["gripper_grasp_force_n"]`` say whether a grasp holds and with what force.
     Observation (flat Dict, declared observables: vt_gym.environment.observables): ``tactile_left``/``tactile_right``
     uint8 HxWx3 (``observation="images"``, the default, or ``"both"``), the detector's per-sensor features
     (``observation="features"`` or ``"both"``: vt_gym.environment.tactile_features), ``gripper_width`` (measured
@@ -89,7 +91,8 @@ class TactileManipulationEnv(gym.Env):
                              f"{tactile.digit.gel_model!r} with gel_model={spec.robot.gel_model!r}")
         self._digit_config = dataclasses.replace(tactile.digit, gel_model=spec.robot.gel_model)
         self.observation_mode = spec.observation.mode
-        self.observables = make_observables(spec.observation, tactile.enabled, tactile.width, tactile.height)
+        self.observables = make_observables(spec.observation, tactile.enabled, tactile.width, tactile.height,
+                                            width_command_low_m(spec.robot))
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
         self.observation_space = spaces.Dict(self._observation_spaces())
         # The arm's visual meshes are most of the robot's load time: only a world that is drawn loads them (render, or
@@ -235,6 +238,8 @@ class TactileManipulationEnv(gym.Env):
             "time_s": self._t,
             "gripper_width_m": scene.width_m,
             "gripper_width_target_m": scene.robot.width_target_m,
+            "gripper_grasping": scene.robot.gripper.grasping,
+            "gripper_grasp_force_n": scene.robot.gripper.grasp_force_n,
             "finger_normal_forces_n": scene.grip.normal_forces_n.copy(),
             "squeeze_force_n": status.squeeze_force_n,
             "peak_squeeze_force_n": status.peak_squeeze_force_n,

@@ -116,14 +116,18 @@ class SceneValue(Observable):
         return {self.key: self._read(reading.scene)}
 
 
-def proprioception() -> list[Observable]:
-    """The gripper's measured and commanded width, the end-effector position and force."""
-    def width() -> spaces.Box:
-        return spaces.Box(0.0, MAX_WIDTH_M, shape=(1,), dtype=np.float32)
+def proprioception(width_target_low_m: float = 0.0) -> list[Observable]:
+    """The gripper's measured and commanded width, the end-effector position and force.
+
+    ``width_target_low_m``: the narrowest width command (0 for a move; a grasp's command goes below, to where its
+    force reaches the limit: vt_gym.sim.franka_hand).
+    """
+    def width(low: float = 0.0) -> spaces.Box:
+        return spaces.Box(low, MAX_WIDTH_M, shape=(1,), dtype=np.float32)
 
     return [
         SceneValue("gripper_width", width(), lambda scene: np.array([scene.width_m], dtype=np.float32)),
-        SceneValue("gripper_width_target", width(),
+        SceneValue("gripper_width_target", width(width_target_low_m),
                    lambda scene: np.array([scene.robot.width_target_m], dtype=np.float32)),
         SceneValue("ee_position", spaces.Box(-2.0, 2.0, shape=(3,), dtype=np.float32),
                    lambda scene: np.array(scene.ee_position_m, dtype=np.float32)),
@@ -171,14 +175,16 @@ class Observables:
         return obs
 
 
-def make_observables(spec: ObservationSpec, tactile_enabled: bool, width: int, height: int) -> Observables:
-    """The observables a task spec's ``[observation]`` (and gym.make's ``observation``, ``observe_motion``) asks for."""
+def make_observables(spec: ObservationSpec, tactile_enabled: bool, width: int, height: int,
+                     width_target_low_m: float = 0.0) -> Observables:
+    """The observables a task spec's ``[observation]`` (and gym.make's ``observation``, ``observe_motion``) asks for;
+    ``width_target_low_m``: the gripper's narrowest width command (``proprioception``)."""
     parts: list[Observable] = []
     if tactile_enabled and spec.mode != "features":
         parts.append(TactileImages(width, height))
     if spec.mode != "images":
         parts.append(TactileFeatureObservable(spec.tau_d, spec.reference_frames, spec.noise_frames))
-    parts.extend(proprioception())
+    parts.extend(proprioception(width_target_low_m))
     if spec.motion:
         parts.append(MotionDirection())
     return Observables(parts)

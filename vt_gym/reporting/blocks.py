@@ -11,7 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from vt_gym.reporting import contact_tables, optics_tables, results_tables, speed_tables
+from vt_gym.reporting import contact_tables, grip_tables, optics_tables, results_tables, speed_tables
 from vt_gym.specs.labels import fitted_and_predicted_markdown
 
 BLOCK = re.compile(r"(<!-- generated: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- end generated -->)", re.DOTALL)
@@ -27,6 +27,8 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "table1": results_tables.table1,
     "table1-fidelity": results_tables.table1_fidelity,
     "table1-gel-models": results_tables.table1_gel_models,
+    "table1-franka-grasp": results_tables.table1_franka_grasp,
+    "robustness-franka-grasp": results_tables.robustness_franka_grasp,
     "robustness-rigid": results_tables.robustness_rigid,
     "robustness-fruits": results_tables.robustness_fruits,
     "robustness-summary": results_tables.robustness_summary,
@@ -39,6 +41,7 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "speed-tactile": speed_tables.speed_tactile,
     "speed-detector": speed_tables.speed_detector,
     "contact": contact_tables.contact,
+    "grip-force": grip_tables.grip,
     "fitted-and-predicted": fitted_and_predicted,
     "digit-optics": optics_tables.docs_block,
 }

@@ -19,6 +19,9 @@ LEARNED = "baselines/learned"
 MODELS = "baselines/models"
 # Table I on the earlier default gel, per point springs (`vt-gym evaluate --set gel_model=per_point_spring` gives it)
 TABLE1_PER_POINT = "baselines/earlier/per_point_spring/table1_sim.csv"
+# The Franka Hand's grasp with the converged contact solve, opt-in (docs/robot.md): Table I and the rigid sweep.
+FRANKA_GRASP = "baselines/variants/franka_grasp"
+TABLE1_FRANKA_GRASP = f"{FRANKA_GRASP}/summary.csv"
 
 
 def _fixed(value: float, digits: int = 1) -> str:
@@ -75,27 +78,45 @@ def table1_fidelity(root: Path) -> str:
     ])
 
 
-def table1_gel_models(root: Path) -> str:
-    """Table I on the earlier per-point gel beside the shipped run (the elastic layer) and the paper: the means per
-    task, and the three fidelity figures of each run."""
+def _table1_beside(root: Path, other_path: str, labels: tuple[str, str, str], runs: tuple[str, str]) -> str:
+    """Table I of another run beside the shipped run and the paper: the means per task, then each run's three
+    fidelity figures. ``labels``: the columns' short names (other, shipped, paper); ``runs``: the runs' names."""
     paper = load_table1(root / TABLE1_PAPER)
-    earlier = {r["env_id"]: r for r in read_csv(root / TABLE1_PER_POINT)}
+    other_rows = {r["env_id"]: r for r in read_csv(root / other_path)}
     names = {"duration_s": "duration [s]", "compression_pct": "% compression", "slips": "# slips"}
-    header = " | ".join(f"{n} per-point / elastic / paper" for n in names.values())
-    lines = [f"| task | success per-point / elastic | {header} |", "|---|---|" + "---|" * len(names)]
+    header = " | ".join(f"{n} {' / '.join(labels)}" for n in names.values())
+    lines = [f"| task | success {' / '.join(labels[:2])} | {header} |", "|---|---|" + "---|" * len(names)]
     for e in read_csv(root / TABLE1_SIM):
-        s, ref = earlier[e["env_id"]], paper[e["env_id"]]
+        s, ref = other_rows[e["env_id"]], paper[e["env_id"]]
         success = " / ".join(f"{round(float(r['subtask_success_rate']) * int(r['subtasks']))}/{r['subtasks']}"
                              for r in (s, e))
         cells = [f"{_fixed(float(s[f'{k}_mean']))} / {_fixed(float(e[f'{k}_mean']))} / {_fixed(ref.mean[k])}"
                  for k in names]
         lines.append(f"| {_experiment_label(e['experiment'])} | {success} | " + " | ".join(cells) + " |")
     lines += ["", "| run | slips' Spearman | durations within 25 % | compressions within x1.5 |", "|---|---|---|---|"]
-    for label, path in (("per_point_spring (earlier)", TABLE1_PER_POINT), ("elastic_layer (shipped)", TABLE1_SIM)):
+    for label, path in zip(runs, (other_path, TABLE1_SIM)):
         f = fidelity(root / path, root / TABLE1_PAPER)
         lines.append(f"| {label} | {f.slips_spearman:.2f} | {len(f.durations_within)}/{f.n} "
                      f"| {len(f.compressions_within)}/{f.n} |")
     return "\n".join(lines)
+
+
+def table1_gel_models(root: Path) -> str:
+    """Table I on the earlier per-point gel beside the shipped run (the elastic layer) and the paper."""
+    return _table1_beside(root, TABLE1_PER_POINT, ("per-point", "elastic", "paper"),
+                          ("per_point_spring (earlier)", "elastic_layer (shipped)"))
+
+
+def table1_franka_grasp(root: Path) -> str:
+    """Table I with the Franka Hand's grasp and the converged contact solve (opt-in) beside the shipped run."""
+    return _table1_beside(root, TABLE1_FRANKA_GRASP, ("grasp", "move", "paper"),
+                          ("grasp, 200 solver iterations (opt-in)", "move, 30 solver iterations (shipped)"))
+
+
+def robustness_franka_grasp(root: Path) -> str:
+    """The rigid sweep under the Franka Hand's grasp and the converged contact solve (opt-in)."""
+    return _robustness_table([r for name in ("rigid", "connectors")
+                              for r in read_csv(root / FRANKA_GRASP / f"sweep_{name}.csv")])
 
 
 def _robustness_rows(root: Path, names: tuple[str, ...]) -> list[dict[str, str]]:

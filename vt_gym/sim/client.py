@@ -38,8 +38,11 @@ class PhysicsConfig(Params):
     time_step_s: physics step; the control step is ``substeps * time_step_s`` (dm_control's rule: an integer
     multiple, checked where the env is built).
     deformable: use PyBullet's deformable world (FEM soft bodies); slower, so only soft tasks ask for it.
-    solver_iterations: Bullet's constraint solver iterations; 30 (PyBullet uses 50) keeps the grasps stable for
-        less cost: contacts with the 9-joint arm dominate the step time.
+    solver_iterations: Bullet's constraint solver iterations; 30 (PyBullet uses 50), chosen for speed when the arm
+        was in the contact solve. Under a firm squeeze 30 do not converge: the two pads' overlaps of a plug differ
+        several-fold at equal force, and a grasp past 15-40 N pushes the rough plug out of the fingers; 200 hold it
+        at the hand's 70 N with the fingers within 1 % (``python -m vt_gym.bench.grip_force UnplugRoughConnector 0
+        gripper_command=grasp solver_iterations=200``; docs/robot.md), for 25-60 % more step time on the connectors.
     """
 
     time_step_s: float = number(1.0 / 240.0, 1e-5, 0.02)

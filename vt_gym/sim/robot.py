@@ -9,10 +9,12 @@ pose within the joint limits, drawn, never in the contact solve. So the hand giv
 centres on an off-centre object as the real, impedance-controlled robot does) and Bullet's contact solve sees a
 3-link body instead of the 9-joint arm.
 
-The gripper is driven like the Franka hand: a width target approached at a bounded speed, pressing with a force that
-grows with the remaining width error (``finger_drive_stiffness_n_m``, the series compliance of drive and sensor
-mount) up to ``max_finger_force_n``. The gel pads give under load through their contact stiffness, so the measured
-width keeps shrinking while the gripper tightens on a rigid object.
+The gripper is driven like the Franka hand (vt_gym.sim.franka_hand): a width command approached at a bounded speed,
+pressing with a force that grows with the remaining width error (``finger_drive_stiffness_n_m``, the series
+compliance of drive and sensor mount) up to ``max_finger_force_n`` (libfranka's ``move``); with
+``gripper_command="grasp"``, once the fingers are blocked the hand holds a force instead, which a narrower command
+raises up to the force limit, whatever the width (libfranka's ``grasp``). The gel pads give under load through their
+contact stiffness, so the measured width keeps shrinking while the gripper tightens on a rigid object.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import pybullet
 from vt_gym.sim.arm import ARM_JOINTS, REST_POSE, KinematicArm
 from vt_gym.sim.client import BulletClient, bound
 from vt_gym.sim.contact_truth import NO_PATCH, GelPatch
+from vt_gym.sim.franka_hand import GRASP_EPSILON_M, GRIPPER_COMMANDS, GraspDrive, MoveDrive
 from vt_gym.sim.gel_law import ELASTIC_LAYER, GEL_MODELS
 from vt_gym.sim.gravity import LinkForces, weighted_links
 from vt_gym.sim.impedance import CartesianImpedance
@@ -34,7 +37,8 @@ from vt_gym.sim.panda_urdf import FINGER_JOINTS, HAND_ROTATIONAL_INERTIA_KG_M2, 
 from vt_gym.validation.params import Params, choice, number, vector
 
 __all__ = ["ARM_JOINTS", "DOWNWARD_ORIENTATION", "FINGER_JOINTS", "MAX_WIDTH_M", "PandaDigit", "REST_POSE",
-           "RobotParams", "RobotReading", "WORKSPACE_HIGH_M", "WORKSPACE_LOW_M"]
+           "RobotParams", "RobotReading", "WORKSPACE_HIGH_M", "WORKSPACE_LOW_M",
+           "width_command_low_m"]
 
 SIDES = ("left", "right")
 # Torsional friction of the gel's contact patch, (2/3) a per unit of the object's friction coefficient for a patch of
@@ -87,6 +91,14 @@ class RobotParams(Params):
         earlier results): the DIGIT renders the geometric overlap whatever the force. In both the pads give through
         Bullet's spring of ``gel_contact_stiffness_n_m`` per contact point, and the rough connector's ridges are
         image-only unless ``ridges_collide=True`` (vt_gym.sim.rigid.connector).
+    gripper_command: how the action's width change drives the hand (vt_gym.sim.franka_hand, docs/robot.md). "move"
+        (the default): a position command within the stroke, [0, 80 mm], through the drive's spring; on an object
+        the grip stops growing once the command reaches 0. "grasp": a move until the fingers are blocked, then
+        libfranka's grasp: a held force that each narrower command raises by ``finger_drive_stiffness_n_m`` / 2 per
+        metre, up to ``max_finger_force_n``, whatever the width.
+    grasp_epsilon_inner_m, grasp_epsilon_outer_m: the grasp's tolerance band around the width where the fingers
+        were blocked (libfranka's defaults, 5 mm each); outside it ``info["gripper_grasping"]`` is False, as
+        libfranka reports a failed grasp, and the hand keeps its force.
 
     Ranges: stiffness, damping and friction are non-negative (a stiffness of zero grips nothing); the force and speed
     limits stop at the Franka's own (datasheet: 140 N maximum grasping force, 0.05 m/s hand, 1.7 m/s Cartesian) with
@@ -104,6 +116,17 @@ class RobotParams(Params):
     cartesian_stiffness_n_m: float = number(3000.0, 0.0, 1e4, low_open=True)
     rotational_stiffness_nm_rad: float = number(300.0, 0.0, 1e3, low_open=True)
     gel_model: str = choice(ELASTIC_LAYER, GEL_MODELS)
+    gripper_command: str = choice("move", GRIPPER_COMMANDS)
+    grasp_epsilon_inner_m: float = number(GRASP_EPSILON_M, 0.0, 0.08)
+    grasp_epsilon_outer_m: float = number(GRASP_EPSILON_M, 0.0, 0.08)
+
+
+def width_command_low_m(params: RobotParams) -> float:
+    """The narrowest width command the gripper takes: 0 for a move; for a grasp, the command at which its force
+    would reach the limit from a blocked width of 0 (vt_gym.sim.franka_hand.GraspDrive.command_floor_m)."""
+    if params.gripper_command == "grasp":
+        return -2.0 * params.max_finger_force_n / params.finger_drive_stiffness_n_m
+    return 0.0
 
 
 @dataclass(frozen=True)
@@ -187,7 +210,14 @@ class PandaDigit:
         self._base_inertial = client.getDynamicsInfo(self.body_id, -1)[3:5]
         # 0.7 x critical damping of the finger's moving mass on the drive stiffness: settles without ringing.
         moving_mass = sum(client.getDynamicsInfo(self.body_id, j)[0] for j in self.finger_joints) / 2
-        self._drive_damping = 1.4 * float(np.sqrt(params.finger_drive_stiffness_n_m * moving_mass))
+        drive_damping = 1.4 * float(np.sqrt(params.finger_drive_stiffness_n_m * moving_mass))
+        self.gripper: MoveDrive = (
+            GraspDrive(params.finger_drive_stiffness_n_m, drive_damping, params.max_finger_force_n, MAX_WIDTH_M,
+                       time_step_s=time_step_s, epsilon_inner_m=params.grasp_epsilon_inner_m,
+                       epsilon_outer_m=params.grasp_epsilon_outer_m)
+            if params.gripper_command == "grasp"
+            else MoveDrive(params.finger_drive_stiffness_n_m, drive_damping, params.max_finger_force_n, MAX_WIDTH_M)
+        )
         self._finger_of_link = {
             link: i for i, pair in enumerate(zip(self.pad_links, self.housing_links)) for link in pair
         }
@@ -196,7 +226,7 @@ class PandaDigit:
         # (m, rad) pose error of the last reset within the joint limits: large when the pose is out of reach
         # The command (``apply_command``, ``set_width_target``, ``reset``); others read it through the properties.
         self._reset_residual: list[float] = [0.0, 0.0]
-        self._width_target_m = MAX_WIDTH_M
+        self.gripper.reset(MAX_WIDTH_M)
         self._ee_target_m = np.zeros(3)
         self._orientation: tuple[float, ...] = DOWNWARD_ORIENTATION
         self._commanded_target: np.ndarray | None = None
@@ -238,7 +268,7 @@ class PandaDigit:
     @property
     def width_target_m(self) -> float:
         """The gripper's width target (m), within [0, MAX_WIDTH_M] when set by ``apply_command``."""
-        return self._width_target_m
+        return self.gripper.command_m
 
     @property
     def orientation(self) -> tuple[float, ...]:
@@ -278,7 +308,7 @@ class PandaDigit:
         self._place_hand(position, quaternion, width_m / 2.0)
         self.impedance.set_target(position, quaternion, self.arm.jacobian())
         self._ee_target_m = np.asarray(ee_position_m, dtype=float).copy()
-        self._width_target_m = float(width_m)
+        self.gripper.reset(width_m)
         self._commanded_target = self._ee_target_m.copy()
 
     def apply_command(self, command: Sequence[float], ee_step_m: float, width_step_m: float,
@@ -287,7 +317,8 @@ class PandaDigit:
 
         The end-effector target moves by ``(dx, dy, dz) * ee_step_m`` and is clipped to the workspace box
         (``workspace_m``, by default WORKSPACE_LOW_M/HIGH_M); the width target changes by ``dwidth * width_step_m``
-        within [0, MAX_WIDTH_M].
+        within [``gripper.command_floor_m``, MAX_WIDTH_M] (the floor is 0 for a move; a grasp's is where its force
+        reaches the limit).
         The command is not clipped to [-1, 1] here (the env clips the policy's action; a task's scripted move is its
         own). ``orientation``: a new hand quaternion (x, y, z, w), e.g. a scripted turn; None keeps the current one.
         The arm follows at the next ``command_arm``. Plain floats: NumPy's per-call cost on 4 numbers would be a few
@@ -299,12 +330,12 @@ class PandaDigit:
             self._orientation = orientation  # type: ignore[assignment]
         self._ee_target_m = np.array([min(max(t + d * ee_step_m, lo), hi) for t, d, lo, hi in zip(
             self._ee_target_m.tolist(), (dx, dy, dz), low, high)])
-        self._width_target_m = min(max(self._width_target_m + dw * width_step_m, 0.0), MAX_WIDTH_M)
+        self.gripper.change(dw * width_step_m)
 
     def set_width_target(self, width_m: float) -> None:
         """Set the gripper's width target at once (the drive approaches it at its bounded speed), as libfranka's
         ``move(width)``; e.g. the bunch's transit opening the gripper to a grasp's opening."""
-        self._width_target_m = float(width_m)
+        self.gripper.set(width_m)
 
     def reachable(self, position_m: np.ndarray, orientation: Sequence[float], tolerance_m: float,
                   tolerance_rad: float) -> bool:
@@ -316,7 +347,7 @@ class PandaDigit:
         bunch's plan does, at its park pose), which places it wherever it was placed before, whatever was probed.
         """
         position = np.asarray(position_m)
-        self.reset(position, self._width_target_m, orientation=tuple(orientation))  # type: ignore[arg-type]
+        self.reset(position, self.gripper.command_m, orientation=tuple(orientation))  # type: ignore[arg-type]
         error = float(np.linalg.norm(self.ee_position_m() - position))
         return error < tolerance_m and self._reset_residual[1] < tolerance_rad
 
@@ -378,20 +409,18 @@ class PandaDigit:
     def drive_gripper(self) -> None:
         """The finger drive law, applied every physics substep (see the module docstring).
 
-        One drive for both fingers, as the Franka hand's single motor: both push with the same force
-        F = k (w_target - w) / 2 - c v, clipped to the force limit, applied as a joint force so the contact
+        One drive for both fingers, as the Franka hand's single motor: both push with the same force (``move``:
+        F = k (w_target - w) / 2 - c v, clipped to the force limit; ``grasp``: vt_gym.sim.franka_hand), applied as
+        a joint force so the contact
         solver balances exactly that force (a velocity motor's force is only what the iterative solver reaches,
         well below its cap in a stiff grasp). The fingers are coupled through the drive, not a rigid gear: a weak
         centring term FINGER_CENTRING_N_M (q_right - q_left) keeps them symmetric in free motion, while in contact
         both press with the same force, as a single motor through a differential would. (A stiff gear constraint
         made the leading finger shove light objects aside before the other arrived.)
         """
-        p = self.params
         states = self._joint_states(self.body_id, self.finger_joints)
         width = states[0][0] + states[1][0]
-        velocity = 0.5 * (states[0][1] + states[1][1])
-        force = p.finger_drive_stiffness_n_m * (self._width_target_m - width) / 2.0 - self._drive_damping * velocity
-        force = min(p.max_finger_force_n, max(-p.max_finger_force_n, force))
+        force = self.gripper.finger_force_n(width, 0.5 * (states[0][1] + states[1][1]))
         centring = FINGER_CENTRING_N_M * (states[1][0] - states[0][0])
         self._motor_array(
             self.body_id, self.finger_joints, pybullet.TORQUE_CONTROL, forces=[force + centring, force - centring]
