@@ -172,7 +172,18 @@ def test_env_bench_times_a_configuration_and_takes_short_names(capsys):
 
     args = ["bench", "env", "--tasks", "LiftGlass", "--seconds", "0.2", "--tactile", "off", "--policy", "scripted"]
     assert main([*args, "--env-kwarg", "gripper_command=grasp"]) == 0
-    assert "| vt_gym/LiftGlass-v0 | off | scripted |" in capsys.readouterr().out
+    assert "| vt_gym/LiftGlass-v0 gripper_command=grasp | off | scripted |" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         main([*args, "--env-kwarg", "gripper_command=clamp"])
     assert "gripper_command must be one of ['move', 'grasp'], got 'clamp'" in capsys.readouterr().err
+
+
+@pytest.mark.episode
+def test_env_bench_times_two_configurations_in_turn():
+    from vt_gym.bench import bench_env_versus
+
+    base, other = bench_env_versus("vt_gym/LiftGlass-v0", tactile=False, seconds=0.2, repeat=2, policy="scripted",
+                                   versus_kwargs={"solver_iterations": 200})
+    assert base.env_kwargs == {} and other.env_kwargs == {"solver_iterations": 200}
+    assert base.runs == other.runs == 2 and base.steps == other.steps
+    assert "| vt_gym/LiftGlass-v0 solver_iterations=200 | off | scripted |" in format_env_bench([base, other])

@@ -213,3 +213,22 @@ def test_a_reused_env_repeats_a_fresh_envs_episode(env_id: str) -> None:
         _assert_same_episode(reference, _episode(reused, n), f"{env_id}: reused env")
     finally:
         reused.close()
+
+
+def test_a_grasp_repeats_across_interleaved_envs_and_a_reused_env() -> None:
+    """The Franka Hand's grasp keeps state (where the fingers were blocked, the force): a second env stepped in turn
+    and the same env's next episode repeat the first, so nothing of a grasp outlives its episode."""
+    env_id, n = "vt_gym/UnplugRoughConnector-v0", RIGID_STEPS
+    env_a = gym.make(env_id, gripper_command="grasp", **SMALL_TACTILE)
+    env_b = gym.make(env_id, gripper_command="grasp", **SMALL_TACTILE)
+    try:
+        a, b = _Rollout(env_a, SEED), _Rollout(env_b, SEED)
+        for _ in range(n):
+            a.step()
+            b.step()
+        assert any(step.info["gripper_grasping"] for step in a.steps), "the scripted squeeze never blocked the fingers"
+        _assert_same_episode(a.steps, b.steps, f"{env_id}: interleaved envs under a grasp")
+        _assert_same_episode(a.steps, _episode(env_a, n), f"{env_id}: second episode of one env under a grasp")
+    finally:
+        env_a.close()
+        env_b.close()

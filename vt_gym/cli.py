@@ -21,13 +21,14 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     load_at_start = load_average()
     if args.what == "env":
         import vt_gym
-        from vt_gym.bench import bench_env_repeated, format_env_bench
+        from vt_gym.bench import bench_env_repeated, bench_env_versus, format_env_bench
         from vt_gym.evaluation.selection import check_env_kwargs, normalize_env_id
 
         ids = [normalize_env_id(name) for name in args.tasks] if args.tasks else list(vt_gym.ENV_IDS)
         env_kwargs = parse_assignments(args.env_kwarg, "--env-kwarg")
+        versus = parse_assignments(args.versus, "--versus")
         for env_id in ids:
-            check_env_kwargs(env_id, env_kwargs)
+            check_env_kwargs(env_id, {**env_kwargs, **versus})
         settings = (False, True) if args.tactile == "both" else (args.tactile == "on",)
         policies = ("explore", "baseline") if args.policy == ["auto"] else tuple(dict.fromkeys(args.policy))
         if "auto" in policies:
@@ -46,8 +47,13 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                 for tactile in settings:
                     if policy == "baseline" and not tactile:
                         continue  # the baseline needs the images; the other policies run without them too
-                    rows.append(bench_env_repeated(env_id, tactile=tactile, seconds=args.seconds,
-                                                   repeat=args.repeat, policy=policy, env_kwargs=env_kwargs))
+                    if versus:
+                        rows.extend(bench_env_versus(env_id, tactile=tactile, seconds=args.seconds,
+                                                     repeat=args.repeat, policy=policy, env_kwargs=env_kwargs,
+                                                     versus_kwargs=versus))
+                    else:
+                        rows.append(bench_env_repeated(env_id, tactile=tactile, seconds=args.seconds,
+                                                       repeat=args.repeat, policy=policy, env_kwargs=env_kwargs))
                     print(f"  {env_id} tactile={'on' if tactile else 'off'} policy={policy}: "
                           f"RTF {rows[-1].real_time_factor:.1f}", file=sys.stderr)
         if args.panda_gym:
@@ -60,7 +66,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             print("\n" + format_ratios(rows, reference))
         workload = {"policies": list(policies), "tasks": list(ids),
                     "tactile": [("on" if t else "off") for t in settings],
-                    "simulated_s_per_run": args.seconds, "repeat": args.repeat, "env_kwargs": env_kwargs}
+                    "simulated_s_per_run": args.seconds, "repeat": args.repeat, "env_kwargs": env_kwargs,
+                    "versus_kwargs": versus}
         if reference:
             workload["panda_gym_reference"] = reference
     elif args.what == "vector":
@@ -349,6 +356,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--seed", type=int, default=0, help="contact and grip bench: the episodes' seed")
     bench.add_argument("--env-kwarg", action="append", metavar="KEY=VALUE", help="env, contact and grip bench: an "
                        "env kwarg of the configuration measured (repeatable)")
+    bench.add_argument("--versus", action="append", metavar="KEY=VALUE", help="env bench: also time each row "
+                       "with this kwarg added, in turn with the row's own configuration run by run (repeatable)")
     bench.add_argument("--label", default="shipped", help="contact and grip bench: the configuration's name in --out "
                        "(replaces a configuration of that name, else is appended)")
     bench.add_argument("--note", help="with --out: what else ran on the machine, e.g. 'other processes running'")

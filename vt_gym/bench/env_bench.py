@@ -21,7 +21,7 @@ from __future__ import annotations
 import platform
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
@@ -45,6 +45,7 @@ class EnvBenchRow:
     real_time_factor_min: float = 0.0  # over the runs (a shared VM's run-to-run spread is several percent)
     real_time_factor_max: float = 0.0
     ratio_to_panda_gym: float | None = None  # control_steps_per_s over panda-gym's (``--panda-gym``), same run
+    env_kwargs: dict[str, Any] = field(default_factory=dict)  # gym.make's parameters of the configuration timed
 
     @property
     def env_s(self) -> float:
@@ -83,10 +84,32 @@ def bench_env_repeated(
     """``bench_env`` ``repeat`` times (fresh env each): the run with the median real-time factor, and the spread."""
     if repeat < 1:
         raise ValueError(f"repeat must be a positive number of runs, got {repeat}")
-    rows = sorted((bench_env(env_id, tactile=tactile, seconds=seconds, policy=policy, env_kwargs=env_kwargs)
-                   for _ in range(repeat)), key=lambda r: r.real_time_factor)
+    return _median_run([bench_env(env_id, tactile=tactile, seconds=seconds, policy=policy, env_kwargs=env_kwargs)
+                        for _ in range(repeat)])
+
+
+def bench_env_versus(
+    env_id: str, *, tactile: bool, seconds: float = 20.0, repeat: int = 1, policy: str = "explore",
+    env_kwargs: Mapping[str, Any] | None = None, versus_kwargs: Mapping[str, Any],
+) -> tuple[EnvBenchRow, EnvBenchRow]:
+    """Two configurations of one task timed in turn, ``repeat`` times each (``env_kwargs``, then ``env_kwargs`` with
+    ``versus_kwargs``, then again): a shared VM's drift over minutes then weighs on both alike. The median run of
+    each."""
+    if repeat < 1:
+        raise ValueError(f"repeat must be a positive number of runs, got {repeat}")
+    base, other = dict(env_kwargs or {}), {**(env_kwargs or {}), **versus_kwargs}
+    runs: tuple[list[EnvBenchRow], list[EnvBenchRow]] = ([], [])
+    for _ in range(repeat):
+        for kwargs, out in zip((base, other), runs):
+            out.append(bench_env(env_id, tactile=tactile, seconds=seconds, policy=policy, env_kwargs=kwargs))
+    return _median_run(runs[0]), _median_run(runs[1])
+
+
+def _median_run(rows: list[EnvBenchRow]) -> EnvBenchRow:
+    """The run with the median real-time factor, carrying the spread of all."""
+    rows = sorted(rows, key=lambda r: r.real_time_factor)
     median = rows[len(rows) // 2]
-    median.runs = repeat
+    median.runs = len(rows)
     median.real_time_factor_min = rows[0].real_time_factor
     median.real_time_factor_max = rows[-1].real_time_factor
     return median
@@ -122,7 +145,7 @@ def bench_env(
         t = rollout.timing
         simulated = steps * env.unwrapped.control_dt
         row = EnvBenchRow(env_id, tactile, policy, steps, simulated, t.step_s, t.reset_s, t.policy_s, t.resets,
-                          first_reset_s)
+                          first_reset_s, env_kwargs=dict(env_kwargs or {}))
         row.real_time_factor_min = row.real_time_factor_max = row.real_time_factor
         return row
     finally:
@@ -147,8 +170,9 @@ def format_env_bench(rows: list[EnvBenchRow]) -> str:
     for r in rows:
         spread = f"{r.real_time_factor_min:.1f}-{r.real_time_factor_max:.1f} ({r.runs} runs)" if r.runs > 1 else "-"
         per_reset = "-" if r.ms_per_reset is None else f"{r.ms_per_reset:.1f}"
+        kwargs = "".join(f" {k}={v}" for k, v in r.env_kwargs.items())
         lines.append(
-            f"| {r.env_id} | {'on' if r.tactile else 'off'} | {r.policy} | {r.ms_per_step:.2f} | {r.resets} | "
+            f"| {r.env_id}{kwargs} | {'on' if r.tactile else 'off'} | {r.policy} | {r.ms_per_step:.2f} | {r.resets} | "
             f"{per_reset} | {r.control_steps_per_s:.0f} | {r.real_time_factor:.1f} | {spread} | "
             f"{r.policy_ms_per_step:.2f} | {r.real_time_factor_with_policy:.1f} | {r.first_reset_s:.3f} |"
         )

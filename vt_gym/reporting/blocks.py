@@ -40,6 +40,7 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "speed-env": speed_tables.speed_env,
     "speed-tactile": speed_tables.speed_tactile,
     "speed-detector": speed_tables.speed_detector,
+    "speed-franka-grasp": speed_tables.speed_franka_grasp,
     "contact": contact_tables.contact,
     "grip-force": grip_tables.grip,
     "fitted-and-predicted": fitted_and_predicted,

@@ -94,3 +94,22 @@ def speed_detector(root: Path) -> str:
                      f"| {r['ms_per_frame_min']:.3f} | {r['first_call_s']:.3f} |")
     lines += ["", provenance(record)]
     return "\n".join(lines)
+
+
+def speed_franka_grasp(root: Path) -> str:
+    """The same tasks and workloads timed with the shipped gripper (a move, 30 solver iterations) and with the Franka
+    Hand's grasp and the converged contact solve (opt-in), run by run in turn (``vt-gym bench env --versus``)."""
+    record = _record(root, "gripper_grasp")
+    w = record["workload"]
+    rows = record["rows"]
+    base = [r for r in rows if not r["env_kwargs"]]
+    other = {(r["env_id"], r["policy"], r["tactile"]): r for r in rows if r["env_kwargs"]}
+    lines = ["| task | policy | ms/step move | ms/step grasp | grasp / move |", "|---|---|---|---|---|"]
+    for r in base:
+        g = other[(r["env_id"], r["policy"], r["tactile"])]
+        lines.append(f"| {short_task(r['env_id'])} | {r['policy']} | {_f(r['ms_per_step'], 2)} "
+                     f"| {_f(g['ms_per_step'], 2)} | {g['ms_per_step'] / r['ms_per_step']:.2f} |")
+    versus = " ".join(f"{k}={v}" for k, v in w["versus_kwargs"].items())
+    lines += ["", f"Both DIGITs on, {w['simulated_s_per_run']:g} simulated s per run, the median of {w['repeat']} runs "
+              f"of each configuration, taken in turn (grasp = {versus}). {provenance(record)}"]
+    return "\n".join(lines)

@@ -42,7 +42,8 @@ class PhysicsConfig(Params):
         was in the contact solve. Under a firm squeeze 30 do not converge: the two pads' overlaps of a plug differ
         several-fold at equal force, and a grasp past 15-40 N pushes the rough plug out of the fingers; 200 hold it
         at the hand's 70 N with the fingers within 1 % (``python -m vt_gym.bench.grip_force UnplugRoughConnector 0
-        gripper_command=grasp solver_iterations=200``; docs/robot.md), for 25-60 % more step time on the connectors.
+        gripper_command=grasp solver_iterations=200``; docs/robot.md), for up to a third more step time on a
+        rigid task (docs/performance.md).
     """
 
     time_step_s: float = number(1.0 / 240.0, 1e-5, 0.02)
