@@ -145,6 +145,8 @@ def test_a_converged_grasp_holds_the_rough_plug_at_the_hands_70_n(squeezed_to_th
     left, right = converged["grip_n"]
     assert min(left, right) > 0.95 * 70.0 and max(left, right) / min(left, right) < 1.05  # the fingers agree
     assert 0.0 < converged["width_m"] < 0.0072  # the 7.2 mm plug, pressed into both 3 mm pads
+    left_mm, right_mm = (1e3 * d for d in converged["pad_overlap_m"])
+    assert 0.0 < left_mm < 3.5 and 0.0 < right_mm < 3.5 and max(left_mm, right_mm) / min(left_mm, right_mm) < 1.2
 
 
 @pytest.mark.episode
@@ -160,7 +162,8 @@ def test_grip_force_bench_prints_each_fingers_grip(capsys, monkeypatch):
 
     result = {"env_id": "vt_gym/UnplugRoughConnector-v0", "seed": 0, "env_kwargs": {"gripper_command": "grasp"},
               "closing_s": 4.3, "grip_n": [69.9, 70.1], "grasp_force_n": 70.0, "width_m": 0.00171,
-              "width_command_m": -0.029, "held": True, "pad_contact_points": [4, 4], "damaged": False, "ended": ""}
+              "width_command_m": -0.029, "held": True, "pad_contact_points": [4, 4], "pad_overlap_m": [0.0027, 0.0028],
+              "damaged": False, "ended": ""}
     monkeypatch.setattr(grip_force, "measure_grip", lambda *args: result)
     assert grip_force.main(["UnplugRoughConnector", "0", "gripper_command=grasp"]) == 0
     out = capsys.readouterr().out

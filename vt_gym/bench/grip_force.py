@@ -35,6 +35,17 @@ def _closing_done(info: dict[str, Any], grasping: bool, max_force_n: float) -> b
     return info["gripper_width_target_m"] <= 0.0
 
 
+def pad_overlaps_m(scene: Any) -> list[float | None]:
+    """Per pad (left, right): the mean penetration of its contact points with the grasped object (m) at the last
+    physics substep, None where it touches nothing. With the pad force it gives the pad's effective stiffness."""
+    hand, body = scene.robot.body_id, scene.object.grasped_body()
+    out: list[float | None] = []
+    for pad in scene.pad_links():
+        depths = [-p[8] for p in scene.client.getContactPoints(bodyA=hand, bodyB=body, linkIndexA=pad)]
+        out.append(float(np.mean(depths)) if depths else None)
+    return out
+
+
 def _end_cause(info: dict[str, Any], truncated: bool) -> str:
     for cause in ("unstable", "damaged", "dropped", "success"):
         if info.get(cause):
@@ -70,12 +81,14 @@ def measure_grip(env_id: str, seed: int, env_kwargs: dict[str, Any]) -> dict[str
                 break
         grip = np.mean(forces, axis=0) if forces else np.zeros(2)
         points = [n for n, _ in pad_contacts(u.scene)]
+        overlaps = pad_overlaps_m(u.scene)
         return {
             "env_id": env_id, "seed": seed, "env_kwargs": env_kwargs, "closing_s": steps * dt,
             "grip_n": [float(g) for g in grip], "grasp_force_n": float(info["gripper_grasp_force_n"]),
             "width_m": float(info["gripper_width_m"]), "width_command_m": float(info["gripper_width_target_m"]),
             "held": bool(len(forces) and grip.min() > HELD_FORCE_N and min(points) > 0),
-            "pad_contact_points": points, "damaged": bool(info["damaged"]), "ended": ended,
+            "pad_contact_points": points, "pad_overlap_m": overlaps, "damaged": bool(info["damaged"]),
+            "ended": ended,
         }
     finally:
         env.close()
@@ -104,7 +117,9 @@ def format_grip(result: dict[str, Any]) -> str:
     return (f"{result['env_id']} seed {result['seed']} {kwargs}: grip {left:.1f} / {right:.1f} N (fingers x{ratio:.2f} "
             f"apart), grasp force {result['grasp_force_n']:.1f} N, width {1e3 * result['width_m']:.2f} mm "
             f"(command {1e3 * result['width_command_m']:.2f} mm) after {result['closing_s']:.1f} s of closing; "
-            f"contact points {result['pad_contact_points']}; "
+            f"contact points {result['pad_contact_points']}, mean overlap "
+            + " / ".join("-" if d is None else f"{1e3 * d:.2f}" for d in result.get("pad_overlap_m", [None, None]))
+            + " mm; "
             + ("held" if result["held"] else "NOT held") + (", damaged" if result["damaged"] else "")
             + (f", episode ended ({result['ended']})" if result["ended"] else ""))
 

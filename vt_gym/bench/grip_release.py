@@ -5,7 +5,9 @@ Each trial closes on the fruit, squeezes a further 1-4 mm past contact, holds 0.
 maximum), then waits 0.67 s. 16 trials per fruit (every squeeze with every speed), seeds 0-15, DIGITs off. The count
 of trials whose simulation goes unstable decides whether a coarser FEM step may be used (README, Known limits).
 
-Usage: ``python -m vt_gym.bench.grip_release TIME_STEP_S SUBSTEPS [TRIALS_PER_TASK] [PULL_S]``
+Usage: ``python -m vt_gym.bench.grip_release TIME_STEP_S SUBSTEPS [TRIALS_PER_TASK] [PULL_S] [KEY=VALUE ...]``
+(KEY=VALUE: gym.make parameters of every trial, e.g. ``gripper_command=grasp``). Seeds past 15 repeat the 16
+(squeeze, speed) combinations with other pre-grasp jitter and masses.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 from vt_gym.evaluation.rollout import Recorder, Rollout
+from vt_gym.validation.assignments import parse_assignments
 
 TASKS = ("vt_gym/DetachWhiteGrape-v0", "vt_gym/DetachBlackGrape-v0", "vt_gym/DetachTomato-v0")
 SPEEDS = (0.25, 0.5, 0.75, 1.0)
@@ -78,20 +81,26 @@ def trial(env: gym.Env, seed: int, pull_steps: int) -> tuple[bool, bool, str]:
 def main(argv: list[str]) -> None:
     import vt_gym  # noqa: F401 - registers the ids
 
-    dt, substeps = float(argv[0]), int(argv[1])
-    per_task = int(argv[2]) if len(argv) > 2 else 16
-    pull_steps = int(round(float(argv[3]) * 60)) if len(argv) > 3 else 30
+    positional = [a for a in argv if "=" not in a]
+    env_kwargs = parse_assignments([a for a in argv if "=" in a], "KEY=VALUE")
+    dt, substeps = float(positional[0]), int(positional[1])
+    per_task = int(positional[2]) if len(positional) > 2 else 16
+    pull_steps = int(round(float(positional[3]) * 60)) if len(positional) > 3 else 30
     t0, unstable, detached, total = time.perf_counter(), [], 0, 0
     for task in TASKS:
-        env = gym.make(task, tactile_enabled=False, time_step_s=dt, substeps=substeps)
+        env = gym.make(task, **{**env_kwargs, "tactile_enabled": False, "time_step_s": dt, "substeps": substeps})
+        task_unstable = 0
         for seed in range(per_task):
             bad, off, cause = trial(env, seed, pull_steps)
             total += 1
             detached += off
             if bad:
+                task_unstable += 1
                 unstable.append(f"{task} seed {seed}: {cause}")
         env.close()
-    print(f"time step {dt:.6f} s x {substeps}, pull {pull_steps} steps: {len(unstable)} of {total} unstable, "
+        print(f"  {task}: {task_unstable} of {per_task} unstable")
+    kwargs = "".join(f", {k}={v}" for k, v in env_kwargs.items())
+    print(f"time step {dt:.6f} s x {substeps}, pull {pull_steps} steps{kwargs}: {len(unstable)} of {total} unstable, "
           f"{detached} detached, {time.perf_counter() - t0:.0f} s wall")
     for line in unstable:
         print("  ", line)

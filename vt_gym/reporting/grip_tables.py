@@ -20,13 +20,14 @@ def _row(r: dict[str, Any]) -> str:
     outcome = "held" if r["held"] else "not held"
     if r["damaged"]:
         outcome += ", damaged"
-    return (f"| {r['label']} | {short_task(r['env_id'])} | {left:.1f} / {right:.1f} | {apart} | "
+    overlap = " / ".join("-" if d is None else f"{1e3 * d:.2f}" for d in r["pad_overlap_m"])
+    return (f"| {r['label']} | {short_task(r['env_id'])} | {left:.1f} / {right:.1f} | {apart} | {overlap} | "
             f"{r['grasp_force_n']:.1f} | {1e3 * r['width_m']:.2f} | {1e3 * r['width_command_m']:.2f} | {outcome} |")
 
 
 def grip_markdown(data: dict[str, Any]) -> str:
-    lines = ["| configuration | object | grip left / right [N] | fingers apart | grasp force [N] | width [mm] | "
-             "width command [mm] | object |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| configuration | object | grip left / right [N] | fingers apart | pad overlap left / right [mm] | "
+             "grasp force [N] | width [mm] | width command [mm] | object |", "|---|---|---|---|---|---|---|---|---|"]
     lines += [_row(r) for r in data["rows"]]
     return "\n".join(lines) + "\n"
 

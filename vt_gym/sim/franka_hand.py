@@ -12,12 +12,11 @@ The hand has one motor for both fingers. libfranka drives it with two commands (
 The env's action is a width *command* change (vt_gym.environment.env), so both commands are reached through it, as
 franka_ros's ``gripper_action`` server reaches them from one width goal (a wider goal is a ``move``, a narrower one a
 ``grasp``). ``GraspDrive`` does the same: closing is a ``move`` until the fingers are blocked (they push on something
-and have stalled), then a ``grasp`` whose
-width is where they were blocked and whose force grows with the command below it, by the drive's stiffness (a
-command 1 mm narrower asks for ``stiffness_n_m`` x 0.5 mm more force per finger). Nothing clamps it at a width
-command of 0: it asks for more force until the force limit, and the command's floor is where it reaches it. An
-opening command asks for less force, and where that reaches 0 it is a move again: the grasp is released.
-docs/gripper.md says why the paper's "close by 0.001 m" maps onto this grasp.
+and have stalled), then a ``grasp`` whose width is where they were blocked and whose force grows with the command
+below it, by the drive's stiffness (a command 1 mm narrower asks for ``stiffness_n_m`` x 0.5 mm more force per
+finger). Nothing clamps it at a width command of 0: it asks for more force until the force limit, and the command's
+floor is where it reaches it. An opening command asks for less force, and where that reaches 0 it is a move again:
+the grasp is released. docs/robot.md ("Gripper") says why the paper's "close by 0.001 m" maps onto this grasp.
 """
 
 from __future__ import annotations
