@@ -35,6 +35,8 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "detection": results_tables.detection,
     "detection-sweep": results_tables.detection_sweep,
     "detection-ratios": results_tables.detection_ratios,
+    "detection-franka-grasp": results_tables.detection_franka_grasp,
+    "detection-ratios-franka-grasp": results_tables.detection_ratios_franka_grasp,
     "learned": results_tables.learned,
     "shipped-models": results_tables.shipped_models,
     "speed-env": speed_tables.speed_env,

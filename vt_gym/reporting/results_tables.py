@@ -113,6 +113,15 @@ def table1_franka_grasp(root: Path) -> str:
                           ("grasp, 200 solver iterations (opt-in)", "move, 30 solver iterations (shipped)"))
 
 
+def detection_franka_grasp(root: Path) -> str:
+    """The detection report's scores on the rigid tasks under the Franka Hand's grasp profile (opt-in)."""
+    return detection(root, f"{FRANKA_GRASP}/detection/scores.csv")
+
+
+def detection_ratios_franka_grasp(root: Path) -> str:
+    return detection_ratios(root, f"{FRANKA_GRASP}/detection/ratios.csv")
+
+
 def robustness_franka_grasp(root: Path) -> str:
     """The rigid sweep under the Franka Hand's grasp and the converged contact solve (opt-in)."""
     return _robustness_table([r for name in ("rigid", "connectors")
@@ -169,12 +178,12 @@ def _ms_pair(median: str, p90: str) -> str:
     return "-" if a is None or b is None else f"{a:.0f} / {b:.0f}"
 
 
-def detection(root: Path) -> str:
+def detection(root: Path, scores: str = DETECTION_SCORES) -> str:
     """Per task and detector at the default point: the grasp-level scores against the slip ground truth."""
     lines = ["| task | detector | true slips | TP | FP | missed | precision | recall | F1 "
              "| latency median / p90 [ms] | touch latency median / p90 [ms] | false / missed touches |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in read_csv(root / DETECTION_SCORES):
+    for r in read_csv(root / scores):
         if r["point"] != "default" or "/" not in r["env_id"]:
             continue  # sweep points and pooled rows are in the sweep table
         touches = (f"{r['false_touches']} / {r['missed_touches']} of {r['touch_fingers']}"
@@ -187,7 +196,7 @@ def detection(root: Path) -> str:
     return "\n".join(lines)
 
 
-def detection_ratios(root: Path) -> str:
+def detection_ratios(root: Path, ratios: str = DETECTION_RATIOS) -> str:
     """Per task: the paper's change ratio while a finger truly slips and while the grasp holds (MANIPULATE frames)."""
     def pair(high: str, p99: str) -> str:
         a, b = number(high), number(p99)
@@ -195,7 +204,7 @@ def detection_ratios(root: Path) -> str:
 
     lines = ["| task | slipping frames | change ratio max / p99, slipping | holding frames "
              "| change ratio max / p99, holding |", "|---|---|---|---|---|"]
-    for r in read_csv(root / DETECTION_RATIOS):
+    for r in read_csv(root / ratios):
         lines.append(f"| {short_task(r['env_id'])} | {r['slipping_frames']} "
                      f"| {pair(r['slipping_max'], r['slipping_p99'])} | {r['holding_frames']} "
                      f"| {pair(r['holding_max'], r['holding_p99'])} |")
