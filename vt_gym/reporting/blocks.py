@@ -38,6 +38,7 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "detection-franka-grasp": results_tables.detection_franka_grasp,
     "detection-ratios-franka-grasp": results_tables.detection_ratios_franka_grasp,
     "learned": results_tables.learned,
+    "learned-franka-grasp": results_tables.learned_franka_grasp,
     "shipped-models": results_tables.shipped_models,
     "speed-env": speed_tables.speed_env,
     "speed-tactile": speed_tables.speed_tactile,

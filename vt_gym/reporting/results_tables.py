@@ -113,6 +113,11 @@ def table1_franka_grasp(root: Path) -> str:
                           ("grasp, 200 solver iterations (opt-in)", "move, 30 solver iterations (shipped)"))
 
 
+def learned_franka_grasp(root: Path) -> str:
+    """The shipped models and the paper's controller under the Franka Hand's grasp profile (opt-in)."""
+    return learned(root, f"{FRANKA_GRASP}/learned")
+
+
 def detection_franka_grasp(root: Path) -> str:
     """The detection report's scores on the rigid tasks under the Franka Hand's grasp profile (opt-in)."""
     return detection(root, f"{FRANKA_GRASP}/detection/scores.csv")
@@ -235,13 +240,13 @@ LEARNED_METRICS = (("success_rate", True), ("damage_rate", True), ("duration_s",
                    ("compression_pct", False), ("slips", False))
 
 
-def learned(root: Path) -> str:
+def learned(root: Path, folders: str = LEARNED) -> str:
     """Each shipped model next to the paper's controller on the same unseen seeds (baselines/learned/*/)."""
     lines = ["| task | policy | success | damage | duration [s] | % compression | tightenings |",
              "|---|---|---|---|---|---|---|"]
     baseline_rows: dict[str, str] = {}
     model_rows: dict[str, list[str]] = defaultdict(list)
-    for folder in sorted((root / LEARNED).iterdir()):
+    for folder in sorted((root / folders).iterdir()):
         path = folder / "comparison.csv"
         if not path.is_file():
             continue
