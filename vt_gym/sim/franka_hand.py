@@ -31,10 +31,11 @@ GRIPPER_COMMANDS = ("move", "grasp")
 GRASP_EPSILON_M = 0.005
 # The fingers count as blocked once the drive pushes on something with this force per finger beyond what its own
 # damping takes at the fingers' speed: the hand's own estimate of a contact, from its motor (a choice, set before any
-# run: the Franka Hand does not document its threshold; 1 N is a twentieth of libfranka's examples' grasp force).
+# run: the Franka Hand does not document its threshold; 1 N is a twentieth of frankx's default grasp force, 20 N).
 GRASP_CONTACT_FORCE_N = 1.0
-# ... while the fingers have stood still (each slower than this) for GRASP_STALL_TIME_S: a drive that has just started
-# pushes its fingers harder than that too, before they speed up (choices, set before any run, like the force).
+# ... while the fingers have stood still (each slower than this) for GRASP_STALL_TIME_S. Fitted to a squeeze trial
+# (not to any result): without it a drive starting from rest at full speed pushes harder than the threshold for a
+# moment before its fingers move, and counted as blocked in free air. 1 mm/s is below the paper's 1.5 mm/s closing.
 GRASP_STALL_SPEED_M_S = 0.001
 GRASP_STALL_TIME_S = 0.01
 
@@ -140,4 +141,5 @@ class GraspDrive(MoveDrive):
                 return force
             self.grasp_width_m = width_m
             self.zero_force_command_m = self.command_m - 2.0 * force / self.stiffness_n_m
+        # the held force and the drive's damping (which may add to it while the fingers open)
         return -self.grasp_force_n - self.damping_n_s_m * velocity_m_s
