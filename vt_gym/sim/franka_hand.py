@@ -37,6 +37,7 @@ GRASP_CONTACT_FORCE_N = 1.0
 # (not to any result): without it a drive starting from rest at full speed pushes harder than the threshold for a
 # moment before its fingers move, and counted as blocked in free air. 1 mm/s is below the paper's 1.5 mm/s closing.
 GRASP_STALL_SPEED_M_S = 0.001
+# Fitted to the same squeeze trial (not to any result): two physics steps at the rigid tasks' 1/120 s.
 GRASP_STALL_TIME_S = 0.01
 
 
