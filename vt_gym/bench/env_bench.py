@@ -82,8 +82,7 @@ def bench_env_repeated(
     env_kwargs: Mapping[str, Any] | None = None,
 ) -> EnvBenchRow:
     """``bench_env`` ``repeat`` times (fresh env each): the run with the median real-time factor, and the spread."""
-    if repeat < 1:
-        raise ValueError(f"repeat must be a positive number of runs, got {repeat}")
+    _check_repeat(repeat)
     return _median_run([bench_env(env_id, tactile=tactile, seconds=seconds, policy=policy, env_kwargs=env_kwargs)
                         for _ in range(repeat)])
 
@@ -95,14 +94,18 @@ def bench_env_versus(
     """Two configurations of one task timed in turn, ``repeat`` times each (``env_kwargs``, then ``env_kwargs`` with
     ``versus_kwargs``, then again): a shared VM's drift over minutes then weighs on both alike. The median run of
     each."""
-    if repeat < 1:
-        raise ValueError(f"repeat must be a positive number of runs, got {repeat}")
+    _check_repeat(repeat)
     base, other = dict(env_kwargs or {}), {**(env_kwargs or {}), **versus_kwargs}
     runs: tuple[list[EnvBenchRow], list[EnvBenchRow]] = ([], [])
     for _ in range(repeat):
         for kwargs, out in zip((base, other), runs):
             out.append(bench_env(env_id, tactile=tactile, seconds=seconds, policy=policy, env_kwargs=kwargs))
     return _median_run(runs[0]), _median_run(runs[1])
+
+
+def _check_repeat(repeat: int) -> None:
+    if repeat < 1:
+        raise ValueError(f"repeat must be a positive number of runs, got {repeat}")
 
 
 def _median_run(rows: list[EnvBenchRow]) -> EnvBenchRow:

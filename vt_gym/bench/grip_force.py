@@ -29,8 +29,8 @@ HOLD_S, AVERAGE_S = 1.0, 0.5
 HELD_FORCE_N = 0.5  # both fingers still press on the object with at least this much at the end
 
 
-def _closing_done(info: dict[str, Any], grasping: bool, max_force_n: float) -> bool:
-    if grasping:
+def _closing_done(info: dict[str, Any], grasp_mode: bool, max_force_n: float) -> bool:
+    if grasp_mode:
         return info["gripper_grasp_force_n"] >= max_force_n
     return info["gripper_width_target_m"] <= 0.0
 
@@ -61,10 +61,10 @@ def measure_grip(env_id: str, seed: int, env_kwargs: dict[str, Any]) -> dict[str
         u = env.unwrapped
         dt = u.control_dt
         params = u.scene.robot.params
-        grasping, max_force_n = params.gripper_command == "grasp", params.max_finger_force_n
+        grasp_mode, max_force_n = params.gripper_command == "grasp", params.max_finger_force_n
         ended, steps = "", 0
         close = np.array([0.0, 0.0, 0.0, CLOSING_ACTION], np.float32)
-        while not _closing_done(info, grasping, max_force_n) and steps * dt < CLOSING_LIMIT_S:
+        while not _closing_done(info, grasp_mode, max_force_n) and steps * dt < CLOSING_LIMIT_S:
             _, _, terminated, truncated, info = env.step(close)
             steps += 1
             if terminated or truncated:
@@ -118,7 +118,7 @@ def format_grip(result: dict[str, Any]) -> str:
             f"apart), grasp force {result['grasp_force_n']:.1f} N, width {1e3 * result['width_m']:.2f} mm "
             f"(command {1e3 * result['width_command_m']:.2f} mm) after {result['closing_s']:.1f} s of closing; "
             f"contact points {result['pad_contact_points']}, mean overlap "
-            + " / ".join("-" if d is None else f"{1e3 * d:.2f}" for d in result.get("pad_overlap_m", [None, None]))
+            + " / ".join("-" if d is None else f"{1e3 * d:.2f}" for d in result["pad_overlap_m"])
             + " mm; "
             + ("held" if result["held"] else "NOT held") + (", damaged" if result["damaged"] else "")
             + (f", episode ended ({result['ended']})" if result["ended"] else ""))
