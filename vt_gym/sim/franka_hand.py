@@ -24,7 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 __all__ = ["GRASP_CONTACT_FORCE_N", "GRASP_EPSILON_M", "GRASP_STALL_SPEED_M_S", "GRASP_STALL_TIME_S",
-           "GRIPPER_COMMANDS", "GraspDrive", "MoveDrive"]
+           "GRIPPER_COMMANDS", "GraspDrive", "MoveDrive", "grasp_force_span_m"]
 
 GRIPPER_COMMANDS = ("move", "grasp")
 # libfranka's default grasp tolerance, epsilon_inner = epsilon_outer = 0.005 m (franka::Gripper::grasp).
@@ -39,6 +39,11 @@ GRASP_CONTACT_FORCE_N = 1.0
 GRASP_STALL_SPEED_M_S = 0.001
 # Fitted to the same squeeze trial (not to any result): two physics steps at the rigid tasks' 1/120 s.
 GRASP_STALL_TIME_S = 0.01
+
+
+def grasp_force_span_m(max_force_n: float, stiffness_n_m: float) -> float:
+    """How far below its zero-force command a grasp's command goes before its force reaches the limit (m)."""
+    return 2.0 * max_force_n / stiffness_n_m
 
 
 @dataclass
@@ -100,7 +105,7 @@ class GraspDrive(MoveDrive):
         """Narrower than this the grasp could not ask for more force; while moving, the end of the stroke."""
         if self.grasp_width_m is None:
             return 0.0
-        return self.zero_force_command_m - 2.0 * self.max_force_n / self.stiffness_n_m
+        return self.zero_force_command_m - grasp_force_span_m(self.max_force_n, self.stiffness_n_m)
 
     @property
     def grasping(self) -> bool:

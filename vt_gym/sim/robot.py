@@ -28,7 +28,7 @@ import pybullet
 from vt_gym.sim.arm import ARM_JOINTS, REST_POSE, KinematicArm
 from vt_gym.sim.client import BulletClient, bound
 from vt_gym.sim.contact_truth import NO_PATCH, GelPatch
-from vt_gym.sim.franka_hand import GRASP_EPSILON_M, GRIPPER_COMMANDS, GraspDrive, MoveDrive
+from vt_gym.sim.franka_hand import GRASP_EPSILON_M, GRIPPER_COMMANDS, GraspDrive, MoveDrive, grasp_force_span_m
 from vt_gym.sim.gel_law import ELASTIC_LAYER, GEL_MODELS
 from vt_gym.sim.gravity import LinkForces, weighted_links
 from vt_gym.sim.impedance import CartesianImpedance
@@ -125,7 +125,7 @@ def width_command_low_m(params: RobotParams) -> float:
     """The narrowest width command the gripper takes: 0 for a move; for a grasp, the command at which its force
     would reach the limit from a blocked width of 0 (vt_gym.sim.franka_hand.GraspDrive.command_floor_m)."""
     if params.gripper_command == "grasp":
-        return -2.0 * params.max_finger_force_n / params.finger_drive_stiffness_n_m
+        return -grasp_force_span_m(params.max_finger_force_n, params.finger_drive_stiffness_n_m)
     return 0.0
 
 
