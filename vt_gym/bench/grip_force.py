@@ -22,6 +22,7 @@ import numpy as np
 
 from vt_gym.bench.grip_trace import pad_contacts
 from vt_gym.bench.task_args import run_measurement
+from vt_gym.reporting.grip_tables import overlaps_mm
 
 CLOSING_ACTION = -0.2  # a fifth of the hand's 50 mm/s: 10 mm/s, fast but without an impact
 CLOSING_LIMIT_S = 10.0
@@ -117,9 +118,7 @@ def format_grip(result: dict[str, Any]) -> str:
     return (f"{result['env_id']} seed {result['seed']} {kwargs}: grip {left:.1f} / {right:.1f} N (fingers x{ratio:.2f} "
             f"apart), grasp force {result['grasp_force_n']:.1f} N, width {1e3 * result['width_m']:.2f} mm "
             f"(command {1e3 * result['width_command_m']:.2f} mm) after {result['closing_s']:.1f} s of closing; "
-            f"contact points {result['pad_contact_points']}, mean overlap "
-            + " / ".join("-" if d is None else f"{1e3 * d:.2f}" for d in result["pad_overlap_m"])
-            + " mm; "
+            f"contact points {result['pad_contact_points']}, mean overlap {overlaps_mm(result['pad_overlap_m'])} mm; "
             + ("held" if result["held"] else "NOT held") + (", damaged" if result["damaged"] else "")
             + (f", episode ended ({result['ended']})" if result["ended"] else ""))
 

@@ -14,14 +14,19 @@ from vt_gym.reporting.data import read_json, short_task
 GRIP_FILE = "benchmarks/grip.json"
 
 
+def overlaps_mm(overlaps_m: list[float | None]) -> str:
+    """Each pad's mean overlap, left / right, in mm ("-" where the pad touches nothing)."""
+    return " / ".join("-" if d is None else f"{1e3 * d:.2f}" for d in overlaps_m)
+
+
 def _row(r: dict[str, Any]) -> str:
     left, right = r["grip_n"]
     apart = f"x{max(left, right) / min(left, right):.2f}" if min(left, right) > 0 else "-"
     outcome = "held" if r["held"] else "not held"
     if r["damaged"]:
         outcome += ", damaged"
-    overlap = " / ".join("-" if d is None else f"{1e3 * d:.2f}" for d in r["pad_overlap_m"])
-    return (f"| {r['label']} | {short_task(r['env_id'])} | {left:.1f} / {right:.1f} | {apart} | {overlap} | "
+    return (f"| {r['label']} | {short_task(r['env_id'])} | {left:.1f} / {right:.1f} | {apart} | "
+            f"{overlaps_mm(r['pad_overlap_m'])} | "
             f"{r['grasp_force_n']:.1f} | {1e3 * r['width_m']:.2f} | {1e3 * r['width_command_m']:.2f} | {outcome} |")
 
 

@@ -129,12 +129,11 @@ def detection_ratios_franka_grasp(root: Path) -> str:
 
 def robustness_franka_grasp(root: Path) -> str:
     """The rigid sweep under the Franka Hand's grasp and the converged contact solve (opt-in)."""
-    return _robustness_table([r for name in ("rigid", "connectors")
-                              for r in read_csv(root / FRANKA_GRASP / f"sweep_{name}.csv")])
+    return _robustness_table(_robustness_rows(root, ("rigid", "connectors"), FRANKA_GRASP))
 
 
-def _robustness_rows(root: Path, names: tuple[str, ...]) -> list[dict[str, str]]:
-    return [r for name in names for r in read_csv(root / ROBUSTNESS / f"sweep_{name}.csv")]
+def _robustness_rows(root: Path, names: tuple[str, ...], folder: str = ROBUSTNESS) -> list[dict[str, str]]:
+    return [r for name in names for r in read_csv(root / folder / f"sweep_{name}.csv")]
 
 
 def _robustness_table(rows: list[dict[str, str]]) -> str:
