@@ -166,6 +166,19 @@ def test_held_drift_grips_detaches_holds_and_carries_the_tomato():
     assert "detached after" in text and "still" in text and "carried" in text
 
 
+@pytest.mark.slow
+def test_the_stick_band_holds_the_tomato_where_pybullets_friction_lets_it_creep():
+    """Issue 26's target, a held fruit's drift <= 0.02 mm/s relative to the hand, still and carried at 1 mm/s, is
+    met by the pads' stick band (vt_gym.sim.fruits.stiction); PyBullet's friction alone creeps faster."""
+    from vt_gym.bench.held_drift import measure_drift
+
+    held = measure_drift("vt_gym/DetachTomato-v0", 0, hold_s=3.0, carry_s=3.0)
+    creeping = measure_drift("vt_gym/DetachTomato-v0", 0, {"stick_band_m_s": 0.0}, hold_s=3.0, carry_s=3.0)
+    for name in ("still", "carried"):
+        assert held["phases"][name]["held"] and held["phases"][name]["speed_m_s"] <= 0.02e-3
+    assert creeping["phases"]["still"]["speed_m_s"] > 0.02e-3
+
+
 @pytest.mark.episode
 def test_env_bench_times_a_configuration_and_takes_short_names(capsys):
     from vt_gym.cli import main
@@ -187,3 +200,29 @@ def test_env_bench_times_two_configurations_in_turn():
     assert base.env_kwargs == {} and other.env_kwargs == {"solver_iterations": 200}
     assert base.runs == other.runs == 2 and base.steps == other.steps
     assert "| vt_gym/LiftGlass-v0 solver_iterations=200 | off | scripted |" in format_env_bench([base, other])
+
+
+def test_a_labelled_bench_file_keeps_the_other_configurations(tmp_path):
+    import json
+
+    from vt_gym.bench.labelled import merge_labelled
+
+    out = tmp_path / "bench.json"
+    assert merge_labelled([{"label": "a", "v": 1}], "a", out) == ([{"label": "a", "v": 1}], ["a"])
+    out.write_text(json.dumps({"rows": [{"label": "a", "v": 1}, {"label": "b", "v": 2}, {"label": "a", "v": 3}]}))
+    rows, labels = merge_labelled([{"label": "a", "v": 9}], "a", out)
+    assert rows == [{"label": "a", "v": 9}, {"label": "b", "v": 2}] and labels == ["a", "b"]
+    rows, labels = merge_labelled([{"label": "c", "v": 4}], "c", out)
+    assert labels == ["a", "b", "c"] and rows[-1] == {"label": "c", "v": 4} and len(rows) == 4
+
+
+def test_the_drift_table_has_a_row_per_configuration_and_fruit():
+    from vt_gym.reporting.drift_tables import drift_markdown
+
+    held = {"held": True, "speed_m_s": 1.5e-5}
+    rows = [{"label": "shipped", "env_id": "vt_gym/DetachTomato-v0", "detached": True, "pull_s": 13.5,
+             "pad_contact_points": [1, 1], "phases": {"still": held, "carried": {"held": False, "speed_m_s": 6e-5}}},
+            {"label": "other", "env_id": "vt_gym/DetachWhiteGrape-v0", "detached": False, "end": "horizon"}]
+    lines = drift_markdown({"rows": rows}).splitlines()
+    assert lines[2] == "| shipped | DetachTomato | 13.5 | 1 / 1 | 0.015 | 0.060 (dropped) |"
+    assert lines[3] == "| other | DetachWhiteGrape | not detached (horizon) | - | - | - |"

@@ -136,6 +136,13 @@ def test_unknown_and_out_of_range_parameters_are_rejected() -> None:
         SoftFruit(variety="banana")
     with pytest.raises(ValueError, match="bruise_strain"):
         SoftFruit(burst_strain=0.2, bruise_strain=0.3)
+    for band in (-0.001, 0.1, float("nan")):
+        with pytest.raises(ValueError, match="stick_band_m_s"):
+            SoftFruit(stick_band_m_s=band)
+
+
+def test_the_stick_band_is_on_by_default_and_off_at_zero() -> None:
+    assert SoftFruit().uses_pad_touches and SoftFruit(stick_band_m_s=0.0).uses_pad_touches is False
 
 
 def test_damping_below_half_a_time_step_is_refused() -> None:

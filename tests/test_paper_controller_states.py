@@ -539,9 +539,11 @@ def test_a_tasks_controller_exceptions_are_validated_and_applied(tmp_path) -> No
     with pytest.raises(ValueError, match=r"\[controller\].*baselines/paper_controller.toml"):
         load_task(spec_file)
     bunch = gym.make("vt_gym/PickGrapeFromBunch-v0", tactile_enabled=False)
-    try:  # the shipped exception: the bunch keeps the instant tightening (baselines/paper_controller.toml says why)
+    try:  # no shipped exception: the bunch runs with the real gripper's timing, as every task
         controller = PaperController.from_env(bunch)
-        assert controller.gripper_command_latency_s == 0.0 and controller.tighten_speed_m_s == 0.05
+        defaults = pc.load_defaults()
+        assert controller.gripper_command_latency_s == defaults["gripper_command_latency_s"] == 1.0
+        assert controller.tighten_speed_m_s == defaults["tighten_speed_m_s"]
         assert PaperController.from_env(bunch, tighten_speed_m_s=0.03).tighten_speed_m_s == 0.03  # overrides win
     finally:
         bunch.close()

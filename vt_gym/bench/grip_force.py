@@ -11,7 +11,6 @@ docs/robot.md's table).
 
 from __future__ import annotations
 
-import json
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -21,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 from vt_gym.bench.grip_trace import pad_contacts
+from vt_gym.bench.labelled import merge_labelled
 from vt_gym.bench.task_args import run_measurement
 from vt_gym.reporting.grip_tables import overlaps_mm
 
@@ -103,9 +103,7 @@ def bench_grip(label: str, tasks: Sequence[str], seed: int, env_kwargs: Mapping[
     for env_id in tasks:
         new.append({"label": label, **measure_grip(env_id, seed, dict(env_kwargs))})
         print(format_grip(new[-1]), file=sys.stderr)
-    old = json.loads(out.read_text())["rows"] if out is not None and out.exists() else []
-    labels = list(dict.fromkeys([*(r["label"] for r in old), label]))
-    rows = [r for name in labels for r in (new if name == label else [r for r in old if r["label"] == name])]
+    rows, labels = merge_labelled(new, label, out)
     workload = {"configurations": labels, "closing_action": CLOSING_ACTION, "closing_limit_s": CLOSING_LIMIT_S,
                 "hold_s": HOLD_S, "average_s": AVERAGE_S, "held_force_n": HELD_FORCE_N}
     return rows, workload

@@ -9,12 +9,16 @@ least-squares slope of that position over the phase, so a steady creep reads as 
 phase's start weighs little. The episode's success distance is raised so that the carry does not end it.
 
 Usage: ``python -m vt_gym.bench.held_drift TASK SEED [KEY=VALUE ...]`` (env kwargs, as ``vt-gym evaluate --set``).
+``vt-gym bench drift`` measures the three fruits under one configuration into a bench file (benchmarks/drift.json,
+one labelled configuration beside the others; docs/limits.md shows it).
 """
 
 from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -22,6 +26,7 @@ import numpy as np
 
 import vt_gym  # noqa: F401 - registers the env ids
 from vt_gym.bench.grip_trace import pad_contacts
+from vt_gym.bench.labelled import merge_labelled
 from vt_gym.bench.task_args import run_measurement
 from vt_gym.policies import PaperController
 
@@ -31,6 +36,7 @@ CARRY_SPEED_M_S = 0.001  # the paper's manipulation speed (paper Sec. IV: the ta
 PULL_HORIZON_S = 150.0  # the detach tasks' own horizon: a fruit still on its stem by then is reported as such
 # success_distance_m while measuring: far beyond where the carry takes the fruit (CARRY_S at 1 mm/s is 1 cm)
 FAR_M = 1.0
+FRUIT_TASKS = ("vt_gym/DetachTomato-v0", "vt_gym/DetachWhiteGrape-v0", "vt_gym/DetachBlackGrape-v0")
 
 
 def _hand_frame(env: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -100,6 +106,20 @@ def measure_drift(env_id: str, seed: int, env_kwargs: dict[str, Any] | None = No
         return result
     finally:
         env.close()
+
+
+def bench_drift(label: str, tasks: Sequence[str], seed: int, env_kwargs: Mapping[str, Any],
+                out: Path | None = None) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """``vt-gym bench drift``: each task's held drift under one configuration (``label``), merged into the rows of
+    ``out`` (those of the same label replaced); returns (rows, workload) for the bench file."""
+    new = []
+    for env_id in tasks:
+        new.append({"label": label, "env_kwargs": dict(env_kwargs), **measure_drift(env_id, seed, dict(env_kwargs))})
+        print(format_drift(new[-1]), file=sys.stderr)
+    rows, labels = merge_labelled(new, label, out)
+    workload = {"configurations": labels, "hold_s": HOLD_S, "carry_s": CARRY_S, "carry_speed_m_s": CARRY_SPEED_M_S,
+                "policy": "the paper's controller until the fruit is detached"}
+    return rows, workload
 
 
 def format_drift(result: dict[str, Any]) -> str:

@@ -11,7 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from vt_gym.reporting import contact_tables, grip_tables, optics_tables, results_tables, speed_tables
+from vt_gym.reporting import contact_tables, drift_tables, grip_tables, optics_tables, results_tables, speed_tables
 from vt_gym.specs.labels import fitted_and_predicted_markdown
 
 BLOCK = re.compile(r"(<!-- generated: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- end generated -->)", re.DOTALL)
@@ -32,6 +32,7 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "robustness-rigid": results_tables.robustness_rigid,
     "robustness-fruits": results_tables.robustness_fruits,
     "robustness-summary": results_tables.robustness_summary,
+    "bunch-stability": results_tables.bunch_stability,
     "detection": results_tables.detection,
     "detection-sweep": results_tables.detection_sweep,
     "detection-ratios": results_tables.detection_ratios,
@@ -44,6 +45,8 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "speed-tactile": speed_tables.speed_tactile,
     "speed-detector": speed_tables.speed_detector,
     "speed-franka-grasp": speed_tables.speed_franka_grasp,
+    "speed-stick-band": speed_tables.speed_stick_band,
+    "held-drift": drift_tables.held_drift,
     "contact": contact_tables.contact,
     "grip-force": grip_tables.grip,
     "fitted-and-predicted": fitted_and_predicted,

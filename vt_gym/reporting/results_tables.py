@@ -11,6 +11,10 @@ from vt_gym.reporting.data import number, read_csv, read_json, short_task
 from vt_gym.reporting.fidelity import COMPRESSION_FACTOR, DURATION_TOLERANCE, fidelity
 
 TABLE1_SIM = "baselines/results/table1_sim.csv"
+TABLE1_EPISODES = "baselines/results/episodes.csv"
+# The bunch on more seeds than Table I's three, with the shipped defaults (issue 26: none unstable in >= 20 episodes)
+BUNCH_SEEDS = "baselines/robustness/bunch_seeds/episodes.csv"
+BUNCH = "vt_gym/PickGrapeFromBunch-v0"
 TABLE1_PAPER = "baselines/table1_paper.csv"
 ROBUSTNESS = "baselines/robustness"
 DETECTION_SCORES = "baselines/detection_report/scores.csv"
@@ -169,6 +173,20 @@ def robustness_summary(root: Path) -> str:
     lines += [f"- {short_task(r['env_id'])}, {r['parameter']} {r['setting']}: "
               f"{round(float(r['success_rate']) * int(r['episodes']))}/{r['episodes']} success, "
               f"{round(float(r['damage_rate']) * int(r['episodes']))} damaged" for r in failing]
+    return "\n".join(lines)
+
+
+def bunch_stability(root: Path) -> str:
+    """The bunch's episodes of Table I and of the extra seeds: how many picked every berry, went unstable, damaged."""
+    rows = [r for r in read_csv(root / TABLE1_EPISODES) if r["env_id"] == BUNCH] + read_csv(root / BUNCH_SEEDS)
+    seeds = sorted(int(r["seed"]) for r in rows)
+    count = {key: sum(r[key] == "True" for r in rows) for key in ("success", "unstable", "damaged", "truncated")}
+    lines = [f"{len(rows)} episodes (seeds {seeds[0]}-{seeds[-1]}): {count['success']} picked every berry without "
+             f"damage, {count['unstable']} went unstable, {count['damaged']} damaged a berry, {count['truncated']} "
+             "reached the horizon."]
+    failed = [r for r in rows if r["success"] != "True"]
+    lines += [f"- seed {r['seed']}: " + (r["damage_cause"] or ("unstable" if r["unstable"] == "True" else "horizon"))
+              for r in failed]
     return "\n".join(lines)
 
 

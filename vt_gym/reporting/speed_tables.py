@@ -96,20 +96,30 @@ def speed_detector(root: Path) -> str:
     return "\n".join(lines)
 
 
-def speed_franka_grasp(root: Path) -> str:
-    """The same tasks and workloads timed with the shipped gripper (a move, 30 solver iterations) and with the Franka
-    Hand's grasp and the converged contact solve (opt-in), run by run in turn (``vt-gym bench env --versus``)."""
-    record = _record(root, "gripper_grasp")
+def _versus_table(record: dict[str, Any], base_name: str, other_name: str) -> str:
+    """A ``vt-gym bench env --versus`` record as a table: each row's step time in both configurations, their ratio."""
     w = record["workload"]
     rows = record["rows"]
     base = [r for r in rows if not r["env_kwargs"]]
     other = {(r["env_id"], r["policy"], r["tactile"]): r for r in rows if r["env_kwargs"]}
-    lines = ["| task | policy | ms/step move | ms/step grasp | grasp / move |", "|---|---|---|---|---|"]
+    lines = [f"| task | policy | ms/step {base_name} | ms/step {other_name} | {other_name} / {base_name} |",
+             "|---|---|---|---|---|"]
     for r in base:
         g = other[(r["env_id"], r["policy"], r["tactile"])]
         lines.append(f"| {short_task(r['env_id'])} | {r['policy']} | {_f(r['ms_per_step'], 2)} "
                      f"| {_f(g['ms_per_step'], 2)} | {g['ms_per_step'] / r['ms_per_step']:.2f} |")
     versus = " ".join(f"{k}={v}" for k, v in w["versus_kwargs"].items())
     lines += ["", f"Both DIGITs on, {w['simulated_s_per_run']:g} simulated s per run, the median of {w['repeat']} runs "
-              f"of each configuration, taken in turn (grasp = {versus}). {provenance(record)}"]
+              f"of each configuration, taken in turn ({other_name} = {versus}). {provenance(record)}"]
     return "\n".join(lines)
+
+
+def speed_franka_grasp(root: Path) -> str:
+    """The same tasks and workloads timed with the shipped gripper (a move, 30 solver iterations) and with the Franka
+    Hand's grasp and the converged contact solve (opt-in), run by run in turn (``vt-gym bench env --versus``)."""
+    return _versus_table(_record(root, "gripper_grasp"), "move", "grasp")
+
+
+def speed_stick_band(root: Path) -> str:
+    """The FEM tasks timed with the pads' stick band (the default) and without it (PyBullet's friction alone)."""
+    return _versus_table(_record(root, "stick_band"), "band", "no band")

@@ -44,7 +44,7 @@ import pybullet
 
 from vt_gym.sim.client import BulletClient
 from vt_gym.sim.fruits import VARIETIES, WORLD_LIMIT_M, SoftFruit
-from vt_gym.sim.fruits.fruit import quat_z_to
+from vt_gym.sim.fruits.fruit import STICK_BAND_M_S, quat_z_to
 from vt_gym.sim.objects_base import GripState, ObjectStatus
 from vt_gym.validation.params import Params, build_dataclass, choice, integer, number, vector
 
@@ -61,7 +61,7 @@ NEIGHBOUR_UPDATE_STEPS = 6
 # validated by vt_gym.sim.fruits.SoftFruitParams.
 _FEM_KEYS = (
     "young_modulus_pa", "poisson_ratio", "damping_s", "friction", "collision_margin_m", "detach_force_n",
-    "stem_stiffness_n_m", "burst_strain",
+    "stem_stiffness_n_m", "burst_strain", "stick_band_m_s",
 )
 
 
@@ -144,8 +144,9 @@ class GrapeBunch:
     soft contact margins (0: touching). placement_noise_m: uniform offset of each centre along f and z.
     pedicel_length_m, pedicel_radius_m, lateral_radius_m, rachis_radius_m, rachis_length_m: marker sizes.
     young_modulus_pa, poisson_ratio, damping_s, friction, collision_margin_m, detach_force_n, stem_stiffness_n_m,
-    burst_strain: FEM berry parameters (None: the variety's, see vt_gym.sim.fruits.VARIETIES). Berry masses follow from
-    the drawn size at FRUIT_DENSITY_KG_M3. success_distance_m, drop_distance_m: as for SoftFruit, per target.
+    burst_strain, stick_band_m_s: FEM berry parameters (None: the variety's, see vt_gym.sim.fruits.VARIETIES). Berry
+    masses follow from the drawn size at FRUIT_DENSITY_KG_M3. success_distance_m, drop_distance_m: as for SoftFruit, per
+    target.
     """
 
     PARAMETER_NAMES: tuple[str, ...] = (*(f.name for f in fields(GrapeBunchParams)), *_FEM_KEYS)
@@ -154,6 +155,7 @@ class GrapeBunch:
     def __init__(self, **kwargs: Any) -> None:
         params = build_dataclass(GrapeBunchParams, kwargs, "GrapeBunch", passed_on=_FEM_KEYS)
         self.fem_params = {k: kwargs[k] for k in _FEM_KEYS if kwargs.get(k) is not None}  # None: the variety's
+        self.uses_pad_touches = float(self.fem_params.get("stick_band_m_s", STICK_BAND_M_S)) > 0.0  # the target's
         for f in fields(params):
             setattr(self, f.name, getattr(params, f.name))
         self.position_m = np.asarray(params.position_m)

@@ -16,6 +16,21 @@ import numpy as np
 
 from vt_gym.sim.client import BulletClient
 
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class PadTouch:
+    """One gel pad at a physics substep: its link frame in the world and its contacts with the grasped body.
+
+    position_m: the pad link's origin (m). rotation: the pad-to-world rotation matrix's 9 entries, row-major (as
+    PyBullet's getMatrixFromQuaternion gives them). points: (position on the body (m), contact normal) per contact.
+    """
+
+    position_m: Vec3
+    rotation: tuple[float, ...]
+    points: tuple[tuple[Vec3, Vec3], ...]
+
 
 @dataclass
 class GripState:
@@ -24,11 +39,14 @@ class GripState:
     normal_forces_n: contact normal force of each finger's gel on the object [left, right], newtons.
     closing_axis: unit vector in the world frame from the left gel towards the right gel.
     finger_positions: world positions of the two gel-frame origins, shape (2, 3), metres.
+    pad_touches: each gel pad's frame and contacts at this substep, for an object that holds its contact nodes
+        (``uses_pad_touches``; vt_gym.sim.fruits.stiction); None otherwise.
     """
 
     normal_forces_n: np.ndarray
     closing_axis: np.ndarray
     finger_positions: np.ndarray
+    pad_touches: tuple[PadTouch, PadTouch] | None = None
 
 
 @dataclass
@@ -60,9 +78,11 @@ class SceneObject(Protocol):
 
     ``restorable``: the spawn draws nothing from the rng and an episode changes nothing restoreState does not put
     back but what ``rearm`` undoes (rigid objects); otherwise (soft bodies, rng-drawn layouts) every reset respawns.
+    ``uses_pad_touches``: the object wants ``GripState.pad_touches`` (an extra PyBullet call per substep).
     """
 
     restorable: bool
+    uses_pad_touches: bool
     PARAMETER_NAMES: ClassVar[tuple[str, ...]]  # its keyword parameters (gym.make overrides of the object group)
     unstable_cause: str  # why the object went unstable ('' if it did not, or if it gives no reason)
 

@@ -173,8 +173,10 @@ class Scene:
 
     def _measure_grip(self) -> GripState:
         """Contact forces every substep (the break tests need their peaks); finger geometry once per control step."""
-        normal, self.contact_force_n = self.robot.finger_contact(self.object.grasped_body())
-        return GripState(normal, self._closing_axis, self._finger_positions)
+        body = self.object.grasped_body()
+        normal, self.contact_force_n = self.robot.finger_contact(body)
+        touches = self.robot.pad_touches(body) if self.object.uses_pad_touches and body >= 0 else None
+        return GripState(normal, self._closing_axis, self._finger_positions, touches)
 
     def _read_robot(self) -> None:
         """The robot's measurements of this control step (read by the task, the observation and the info)."""

@@ -25,10 +25,17 @@ from vt_gym.sim.client import BulletClient, bound, quiet_c_stdout
 from vt_gym.sim.fruits.fem import AnchorReaction, lame_for_bullet
 from vt_gym.sim.fruits.kernels import node_centre, relax_stem, stability_code
 from vt_gym.sim.fruits.mesh_cache import mesh_for
+from vt_gym.sim.fruits.stiction import PadStiction
 from vt_gym.sim.fruits.varieties import VARIETIES, WORLD_LIMIT_M
 from vt_gym.sim.fruits.vertex_rows import vertex_rows
 from vt_gym.sim.objects_base import GripState, ObjectStatus
 from vt_gym.validation.params import Params, build_dataclass, choice, number, text, vector
+
+# Karnopp's stick band for the nodes on the gel pads (vt_gym.sim.fruits.stiction): a node that moved over its pad
+# slower than this stays where it stuck. Fitted to the held fruits' creep: four times the fastest creep measured, a
+# node sliding at 0.13 mm/s (docs/notes/fruit-model.md), and half the paper's manipulation speed (1 mm/s, Sec. IV),
+# so a fruit the hand pulls through its grip slides. 0: PyBullet's friction alone.
+STICK_BAND_M_S = 0.0005
 
 
 @dataclass
@@ -47,6 +54,7 @@ class SoftFruitParams(Params):
     damping_s: float | None = number(None, 0.0, 0.1)
     friction: float | None = number(None, 0.0, 2.0)
     collision_margin_m: float = number(0.001, 1e-4, 5e-3)
+    stick_band_m_s: float = number(STICK_BAND_M_S, 0.0, 0.01)
     detach_force_n: float | None = number(None, 0.01, 100.0)
     stem_stiffness_n_m: float | None = number(None, 10.0, 1e6)
     burst_strain: float | None = number(None, 0.01, 0.9)
@@ -96,6 +104,8 @@ class SoftFruit:
     mass_kg, young_modulus_pa, poisson_ratio, damping_s (NeoHookean stiffness-proportional damping time),
     friction (fruit side; Bullet multiplies it by the touching body's lateral friction).
     collision_margin_m: soft-contact margin, 1 mm (PyBullet deformable examples use 1-6 mm; small for a 2 cm berry).
+    stick_band_m_s: static friction on the gel pads: a node that moved over its pad slower than this in a physics step
+    is put back where it stuck (vt_gym.sim.fruits.stiction; 0: PyBullet's contact friction alone).
     detach_force_n: stem tension at which the fruit comes off.
     stem_stiffness_n_m: stiffness of the pedicel: the anchored stem and core nodes are moved as one by the force the
     fruit pulls them with divided by this stiffness, so the held fruit follows the gripper a little before it detaches.
@@ -135,6 +145,8 @@ class SoftFruit:
         self.stem_direction = np.asarray(self.stem_direction)
         if not self.mesh_file.is_file():
             raise ValueError(f"mesh_file {str(self.mesh_file)!r} does not exist")
+        self._stiction = PadStiction(self.stick_band_m_s) if self.stick_band_m_s > 0.0 else None
+        self.uses_pad_touches = self._stiction is not None
         self.body_id: int = -1
         self.pedicel_id: int = -1  # the marker bodies, once spawned
         self.branch_id: int = -1
@@ -165,6 +177,8 @@ class SoftFruit:
         self._rest_extent_m = 2.0 * self.semi_axes_m[1]  # until spawn measures the mesh
         self._nodes_m: np.ndarray | None = None
         self._anchor_ids: list[int] = []
+        if self._stiction is not None:
+            self._stiction.reset()
 
     # ----------------------------------------------------------------------------------------------------- spawn
     def spawn(self, client: BulletClient, rng: np.random.Generator) -> None:
@@ -366,6 +380,8 @@ class SoftFruit:
         nodes = self._read_nodes()
         if not self._check_stable(nodes):
             return
+        stuck = self._stiction is not None and grip.pad_touches is not None and self._stiction.apply(
+            nodes, grip.pad_touches, dt)
         self._nodes_m = nodes
         if grip.closing_axis is not self._closing_axis_obj or grip.finger_positions is not self._fingers_obj:
             self._take_grip_geometry(grip)
@@ -381,13 +397,15 @@ class SoftFruit:
         self.peak_squeeze_force_n = max(self.peak_squeeze_force_n, self.squeeze_force_n)
 
         if not self.detached:
-            self._move_stem(nodes)
+            self._move_stem(nodes)  # writes every node back, the stuck ones with them
             if self.stem_tension_n > self.detach_force_n:
                 for anchor in self._anchor_ids:
                     self._client.removeConstraint(anchor)
                 self._anchor_ids = []
                 self.detached = True
                 self.stem_tension_n = 0.0
+        elif stuck:
+            self._write_nodes(nodes)
 
         proj = nodes @ self._closing_axis
         strain = 1.0 - float(proj.max() - proj.min()) / self._rest_extent_m
@@ -447,6 +465,14 @@ class SoftFruit:
         offset = self._stem_offset_m
         relax_stem(nodes, r.tets, r.dm_inv, r.g, r.mu, r.lam, r.anchored_mass_kg, self._gravity,
                     self.stem_stiffness_n_m, self._stem_gain, offset, self._anchored, self._anchor_rest_m)
+        self._write_nodes(nodes)
+        ox, oy, oz = offset.tolist()
+        sx, sy, sz = self._stem_direction_xyz
+        self.stem_tension_n = -self.stem_stiffness_n_m * (ox * sx + oy * sy + oz * sz)
+        self.peak_stem_tension_n = max(self.peak_stem_tension_n, self.stem_tension_n)
+
+    def _write_nodes(self, nodes: np.ndarray) -> None:
+        """Set the simulation mesh's node positions (their velocities stay the simulation's)."""
         # PyBullet 3.2.7's resetMeshData keeps two references to the vertex sequence and to each of its rows
         # (a fresh nodes.tolist() leaked about 4.4 kB per call): the same lists, refilled, leak nothing.
         # Filled right before the call (the lists are shared by every fruit of this thread with as many nodes).
@@ -454,10 +480,6 @@ class SoftFruit:
         for row, xyz in zip(rows, nodes.tolist()):
             row[:] = xyz
         self._reset_mesh(vertices=rows)
-        ox, oy, oz = offset.tolist()
-        sx, sy, sz = self._stem_direction_xyz
-        self.stem_tension_n = -self.stem_stiffness_n_m * (ox * sx + oy * sy + oz * sz)
-        self.peak_stem_tension_n = max(self.peak_stem_tension_n, self.stem_tension_n)
 
     def _between_fingers(self, centre: np.ndarray) -> bool:
         """Fruit centre between the two gel centres along the closing axis, and not beside them."""

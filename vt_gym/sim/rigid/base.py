@@ -36,6 +36,7 @@ class RigidObject:
     break_force_n: float = math.inf
     damage_word: str = "broken"
     restorable: bool = True
+    uses_pad_touches: bool = False  # a rigid body has no nodes to hold
     unstable_cause: str = ""  # a rigid object says no more than ``status().unstable``
     PARAMETER_NAMES: ClassVar[tuple[str, ...]] = ()
     params: Any  # the object's validated parameter dataclass
