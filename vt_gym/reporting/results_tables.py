@@ -176,6 +176,18 @@ def robustness_summary(root: Path) -> str:
     return "\n".join(lines)
 
 
+def _bunch_end(row: dict[str, str]) -> str:
+    """Why a bunch episode ended without picking every berry, as far as its episodes.csv row says."""
+    if row["damage_cause"]:
+        return row["damage_cause"]
+    if row["unstable"] == "True":
+        return "unstable"
+    if row["truncated"] == "True":
+        return "the horizon"
+    return (f"ended after {float(row['duration_s']):.0f} s without damage or instability: the task's pipeline "
+            "gave up (`info['pipeline_failure']` names the move)")
+
+
 def bunch_stability(root: Path) -> str:
     """The bunch's episodes of Table I and of the extra seeds: how many picked every berry, went unstable, damaged."""
     rows = [r for r in read_csv(root / TABLE1_EPISODES) if r["env_id"] == BUNCH] + read_csv(root / BUNCH_SEEDS)
@@ -185,8 +197,7 @@ def bunch_stability(root: Path) -> str:
              f"damage, {count['unstable']} went unstable, {count['damaged']} damaged a berry, {count['truncated']} "
              "reached the horizon."]
     failed = [r for r in rows if r["success"] != "True"]
-    lines += [f"- seed {r['seed']}: " + (r["damage_cause"] or ("unstable" if r["unstable"] == "True" else "horizon"))
-              for r in failed]
+    lines += [f"- seed {r['seed']}: {_bunch_end(r)}" for r in failed]
     return "\n".join(lines)
 
 
