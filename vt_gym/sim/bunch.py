@@ -44,7 +44,7 @@ import pybullet
 
 from vt_gym.sim.client import BulletClient
 from vt_gym.sim.fruits import VARIETIES, WORLD_LIMIT_M, SoftFruit
-from vt_gym.sim.fruits.fruit import STICK_BAND_M_S, quat_z_to
+from vt_gym.sim.fruits.fruit import quat_z_to
 from vt_gym.sim.objects_base import GripState, ObjectStatus
 from vt_gym.validation.params import Params, build_dataclass, choice, integer, number, vector
 
@@ -155,7 +155,6 @@ class GrapeBunch:
     def __init__(self, **kwargs: Any) -> None:
         params = build_dataclass(GrapeBunchParams, kwargs, "GrapeBunch", passed_on=_FEM_KEYS)
         self.fem_params = {k: kwargs[k] for k in _FEM_KEYS if kwargs.get(k) is not None}  # None: the variety's
-        self.uses_pad_touches = float(self.fem_params.get("stick_band_m_s", STICK_BAND_M_S)) > 0.0  # the target's
         for f in fields(params):
             setattr(self, f.name, getattr(params, f.name))
         self.position_m = np.asarray(params.position_m)
@@ -348,6 +347,11 @@ class GrapeBunch:
         return self.front_direction.copy()
 
     # ------------------------------------------------------------------------------------------------- SceneObject
+    @property
+    def uses_pad_touches(self) -> bool:
+        """Whether the target berry holds its nodes on the pads (its ``stick_band_m_s``); False between targets."""
+        return self._target is not None and self.berries[self._target].uses_pad_touches
+
     def grasped_body(self) -> int:
         """The target berry (-1 between targets)."""
         return -1 if self._target is None else self.berries[self._target].body_id

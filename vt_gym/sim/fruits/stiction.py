@@ -1,8 +1,8 @@
 """Static friction for an FEM fruit's nodes on the gel pads: Karnopp's stick band, applied to PyBullet's contact.
 
 PyBullet's deformable contact has no memory of where a node stuck: each step it matches the node's velocity to the
-pad's and keeps what is left over, so a held fruit creeps at a speed proportional to the physics step (tomato
-0.061 mm/s at 1/720 s, 0.029 at 1/1440 s, 0.014 at 1/2880 s; docs/notes/fruit-model.md). Karnopp's friction model
+pad's and keeps what is left over, so a held fruit creeps at a speed proportional to the physics step (measured in
+docs/notes/fruit-model.md). Karnopp's friction model
 (D. Karnopp, "Computer simulation of stick-slip friction in mechanical dynamic systems", J. Dyn. Sys., Meas.,
 Control 107(1), 1985) treats a contact whose relative speed is inside a small band as stuck. Here that is done
 where PyBullet leaves it: a node that moved over its pad by less than ``band_m_s * dt`` in the last step is put
@@ -10,7 +10,7 @@ back, along the pad, where it stuck (its normal coordinate stays the simulation'
 that moved further slides (Bullet's Coulomb friction decided it) and sticks again where it slows down. Whether a
 contact can hold stays Bullet's decision: a node that friction cannot hold accelerates out of the band within a few
 steps. The correction is at most ``band_m_s * dt`` per node per step, so its unbalanced force is at most
-``node_mass * band_m_s / dt`` (a tomato node at 0.5 mm/s and 1/720 s: 1.3 mN), which no reading of the hand includes.
+``node_mass * band_m_s / dt``, which no reading of the hand includes.
 """
 
 from __future__ import annotations
