@@ -25,11 +25,16 @@ class PadTouch:
 
     position_m: the pad link's origin (m). rotation: the pad-to-world rotation matrix's 9 entries, row-major (as
     PyBullet's getMatrixFromQuaternion gives them). points: (position on the body (m), contact normal) per contact.
+    A pad with no points may carry no frame (``NO_PAD_TOUCH``).
     """
 
     position_m: Vec3
     rotation: tuple[float, ...]
     points: tuple[tuple[Vec3, Vec3], ...]
+
+
+# A pad touching nothing: its frame is not read (nothing on it to hold).
+NO_PAD_TOUCH = PadTouch((0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0), ())
 
 
 @dataclass

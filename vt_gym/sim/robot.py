@@ -33,7 +33,7 @@ from vt_gym.sim.gel_law import ELASTIC_LAYER, GEL_MODELS
 from vt_gym.sim.gravity import LinkForces, weighted_links
 from vt_gym.sim.impedance import CartesianImpedance
 from vt_gym.sim.kinematics import rotation_error
-from vt_gym.sim.objects_base import PadTouch
+from vt_gym.sim.objects_base import NO_PAD_TOUCH, PadTouch
 from vt_gym.sim.panda_urdf import FINGER_JOINTS, HAND_ROTATIONAL_INERTIA_KG_M2, TCP_OFFSET_M, assembled_urdf
 from vt_gym.validation.params import Params, choice, number, vector
 
@@ -479,13 +479,14 @@ class PandaDigit:
     def pad_touches(self, body: int) -> tuple[PadTouch, PadTouch]:
         """Each gel pad's link frame now and its contacts with ``body`` at the last ``finger_contact`` (what an FEM
         body needs to keep its nodes where they stuck on the pads, vt_gym.sim.fruits.stiction)."""
+        points = [tuple((cp[6], cp[7]) for cp in self.last_contacts if cp[3] == pad and cp[2] == body and cp[9] > 0.0)
+                  for pad in self.pad_links]
+        if not points[0] and not points[1]:  # nothing to hold: no frame needed (most steps of an approach)
+            return NO_PAD_TOUCH, NO_PAD_TOUCH
         states = self._link_states(self.body_id, self.pad_links, computeForwardKinematics=1)
-        touches = []
-        for pad, state in zip(self.pad_links, states):
-            points = tuple((cp[6], cp[7]) for cp in self.last_contacts
-                           if cp[3] == pad and cp[2] == body and cp[9] > 0.0)
-            touches.append(PadTouch(state[4], pybullet.getMatrixFromQuaternion(state[5]), points))
-        return touches[0], touches[1]
+        left, right = (PadTouch(state[4], pybullet.getMatrixFromQuaternion(state[5]), pad_points)
+                       for state, pad_points in zip(states, points))
+        return left, right
 
     def gel_contact_patches(self, body: int) -> tuple[GelPatch, GelPatch]:
         """What each gel pad touches of ``body`` at the last ``finger_contact`` (contact points with a normal force
