@@ -229,6 +229,39 @@ def test_the_hand_reaches_the_first_berry_through_the_physics_and_the_bunch_coll
         env.close()
 
 
+
+@pytest.mark.episode
+def test_the_plan_takes_a_transit_the_arm_follows_where_a_joint_limit_lies_between_reachable_ends():
+    """Seed 12's best grasp has reachable ends in both hand rotations, but the first rotation's transit from the park
+    pose drives joint 2 into its limit half-way (the arm refused the move and the pipeline gave up, 7 s in). The plan
+    checks the path on the kinematic twin and takes the other rotation, whose transit arrives."""
+    from vt_gym.environment.transit import commanded_poses
+    from vt_gym.grasping.pipeline import hand_orientations
+
+    env = gym.make(ENV_ID, tactile_enabled=False)
+    try:
+        _, info = env.reset(seed=12)
+        task, robot = env.unwrapped.task, env.unwrapped.scene.robot
+        plan = task.plans[-1]
+        first, second = hand_orientations(plan.grasps[0])
+        assert plan.chosen is plan.grasps[0] and plan.orientation == second
+        step_m = task.pipeline.transit_speed_m_s * task.control_dt
+        park_q = robot.arm.q_rad.copy()
+
+        def followed(quat) -> bool:
+            waypoints = task._transit_waypoints(plan.grasps[0], quat)
+            return robot.follows(commanded_poses(robot.ee_target_m, robot.orientation, waypoints, step_m))
+
+        assert not followed(first) and followed(second)
+        np.testing.assert_array_equal(robot.arm.q_rad, park_q)  # the check moved only the twin, and put it back
+        while info["phase"] == "transit":
+            _, _, terminated, _, info = env.step(np.zeros(4, dtype=np.float32))
+            assert not terminated, info["pipeline_failure"]
+        assert info["phase"] == "approach" and not info["pipeline_failure"]
+    finally:
+        env.close()
+
+
 def test_controller_restart_for_a_new_berry_keeps_calibration_and_counts():
     """PaperController.restart: the first subtask starts afresh; a later one at state 1 with tau_n kept."""
     from vt_gym.policies import ControllerState, PaperController

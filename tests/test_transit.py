@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vt_gym.environment.transit import Transit, Waypoint, slerp
+from vt_gym.environment.transit import Transit, Waypoint, commanded_poses, slerp
 
 DOWN = (1.0, 0.0, 0.0, 0.0)
 SIDE = (0.7071067811865476, 0.0, 0.0, 0.7071067811865476)
@@ -51,3 +51,21 @@ def test_a_blocked_transit_times_out():
     assert transit.timed_out
     with pytest.raises(ValueError, match="step_m"):
         Transit(np.zeros(3), DOWN, [], step_m=0.0, label="x")
+
+
+def test_commanded_poses_are_the_transit_followed_to_its_goal():
+    start = np.zeros(3)
+    legs = [Waypoint(np.array([0.1, 0.0, 0.0]), SIDE), Waypoint(np.array([0.1, 0.05, 0.0]), SIDE)]
+    poses = list(commanded_poses(start, DOWN, legs, step_m=0.001))
+    targets = np.array([start, *(p for p, _ in poses)])
+    assert np.linalg.norm(np.diff(targets, axis=0), axis=1).max() <= 0.001 + 1e-12
+    np.testing.assert_allclose(targets[-1], legs[-1].position_m, atol=1e-12)  # it stops on the goal ...
+    assert len(poses) == int(round(0.15 / 0.001))  # ... after the legs' 150 mm at 1 mm per step, no settling
+    np.testing.assert_allclose(poses[-1][1], SIDE, atol=1e-9)
+    # the same steps a Transit driven by an arm that follows every command makes
+    transit, target = Transit(start, DOWN, legs, step_m=0.001, label="x"), start.copy()
+    for expected, orientation in poses:
+        move, turn = transit.step(target)
+        target = target + move
+        np.testing.assert_array_equal(target, expected)
+        assert turn == orientation

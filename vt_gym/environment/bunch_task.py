@@ -11,7 +11,8 @@ through the physics (frames, the episode's clock and time limit; the task replac
    grasps within ``cone_half_angle_deg`` of the reference approach (the bunch's inward horizontal), rejecting any
    whose DIGIT fingers would contain a point of a neighbour, a pedicel or the rachis; take the best scored grasp whose
    pre-grasp and retreat poses the arm reaches within the Panda's joint limits (either of the two symmetric hand
-   rotations; IK probes, the hand stays parked);
+   rotations; IK probes, the hand stays parked) and whose transit the arm's differential IK follows from the park pose
+   (checked on the kinematic twin: both ends can be reachable while the path between them meets a joint limit);
 2. **transit**: from the park pose down in front of the bunch (``transit_clearance_m`` beyond the retreat pose) and in
    to the retreat pose ``retreat_distance_m`` back along the approach, at ``transit_speed_m_s``, the hand turning from
    the park orientation to the grasp's on the way, gripper opening to the grasp's opening (vt_gym.environment.transit);
@@ -37,15 +38,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from vt_gym.environment.grasp_events import SubtaskRecord
 from vt_gym.environment.task import Command, Task, TaskCommand
-from vt_gym.environment.transit import Transit, Waypoint
+from vt_gym.environment.transit import Transit, Waypoint, commanded_poses
 from vt_gym.grasping.pipeline import GraspPlan, hand_orientations, plan_grasp
-from vt_gym.grasping.sampler import AntipodalSphereSampler, GraspSampler
+from vt_gym.grasping.sampler import AntipodalSphereSampler, Grasp, GraspSampler
 from vt_gym.sim.bunch import GrapeBunch
 from vt_gym.sim.camera import DepthCamera
 from vt_gym.sim.objects_base import ObjectStatus
@@ -156,13 +158,17 @@ class PickFromBunchTask(Task):
         return sorted(bunch.attached_indices(), key=lambda i: (float(bunch.berries[i].grasp_point() @ reference), i))
 
     def _start_transit(self, scene: Scene, plan: GraspPlan) -> None:
-        grasp, robot = plan.chosen, scene.robot
+        grasp = plan.chosen
         assert grasp is not None and plan.orientation is not None
+        self._move("transit", scene, self._transit_waypoints(grasp, plan.orientation))
+        scene.robot.set_width_target(float(grasp.opening_m))
+
+    def _transit_waypoints(self, grasp: Grasp, orientation: Sequence[float]) -> list[Waypoint]:
+        """Down in front of the bunch, then in to the retreat pose, in the grasp's hand orientation."""
         retreat = grasp.center_m - grasp.approach * self.pipeline.retreat_distance_m
         in_front = retreat + self.bunch.front_direction * self.pipeline.transit_clearance_m
-        quat = tuple(float(v) for v in plan.orientation)
-        self._move("transit", scene, [Waypoint(in_front, quat), Waypoint(retreat, quat)])  # type: ignore[arg-type]
-        robot.set_width_target(float(grasp.opening_m))
+        quat = tuple(float(v) for v in orientation)
+        return [Waypoint(in_front, quat), Waypoint(retreat, quat)]  # type: ignore[arg-type]
 
     def _move(self, phase: str, scene: Scene, waypoints: list[Waypoint]) -> None:
         robot = scene.robot
@@ -192,11 +198,18 @@ class PickFromBunchTask(Task):
         def reachable(position: np.ndarray, quat: tuple[float, float, float, float]) -> bool:
             return robot.reachable(position, quat, IK_TOLERANCE_M, IK_TOLERANCE_RAD)
 
+        def transit_followed(grasp: Grasp, quat: tuple[float, float, float, float]) -> bool:
+            # From the park pose, as the transit will start: a path can pass a joint limit between two reachable ends.
+            robot.reset(park, width, orientation=DOWNWARD_ORIENTATION)
+            step_m = self.pipeline.transit_speed_m_s * self.control_dt
+            return robot.follows(commanded_poses(robot.ee_target_m, robot.orientation,
+                                                 self._transit_waypoints(grasp, quat), step_m))
+
         try:
             for grasp in plan.grasps:
                 for quat in hand_orientations(grasp):
                     retreat = grasp.center_m - grasp.approach * self.pipeline.retreat_distance_m
-                    if reachable(grasp.center_m, quat) and reachable(retreat, quat):
+                    if reachable(grasp.center_m, quat) and reachable(retreat, quat) and transit_followed(grasp, quat):
                         plan.chosen, plan.orientation = grasp, quat
                         return plan
                 plan.rejected_unreachable += 1

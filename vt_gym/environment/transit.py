@@ -10,7 +10,7 @@ not arrive and the task reports it).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,14 +90,32 @@ class Transit:
 
     def done(self, hand_position_m: np.ndarray, target_m: np.ndarray) -> bool:
         """At the last waypoint: the target on it and the hand at rest for SETTLE_STEPS steps."""
-        at_goal = self._leg == len(self._legs) - 1 and float(np.linalg.norm(target_m - self.goal.position_m)) < 1e-9
+        at_goal = self.at_goal(target_m)
         hand = np.asarray(hand_position_m, dtype=float)
         still = self._last_hand_m is not None and float(np.linalg.norm(hand - self._last_hand_m)) < SETTLE_STEP_M
         self._last_hand_m = hand.copy()
         self._settled = self._settled + 1 if at_goal and still else 0
         return self._settled >= SETTLE_STEPS
 
+    def at_goal(self, target_m: np.ndarray) -> bool:
+        """The commanded target is on the last waypoint."""
+        return self._leg == len(self._legs) - 1 and float(np.linalg.norm(target_m - self.goal.position_m)) < 1e-9
+
     @property
     def timed_out(self) -> bool:
         """It has run longer than its legs and the settling allow: the arm did not get there (out of reach, blocked)."""
         return self.steps > self.step_limit
+
+
+def commanded_poses(start_m: np.ndarray, start_orientation: Sequence[float], waypoints: Sequence[Waypoint],
+                    step_m: float) -> Iterator[tuple[np.ndarray, Quaternion]]:
+    """The end-effector targets (and orientations) a :class:`Transit` commands, step by step, if the arm follows every
+    one, up to the last waypoint: what a plan checks the arm's IK against before the move is made."""
+    transit = Transit(start_m, start_orientation, waypoints, step_m, "check")
+    target = np.asarray(start_m, dtype=float).copy()
+    for _ in range(transit.step_limit):
+        move, orientation = transit.step(target)
+        target = target + move
+        yield target, orientation
+        if transit.at_goal(target):
+            return

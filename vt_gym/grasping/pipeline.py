@@ -24,7 +24,8 @@ class GraspPlan:
 
     target_points / obstacle_points: N x 3 world points (m) of the target berry and of everything else in the ROI.
     grasps: the sampler's collision-free grasps, best first. chosen: the grasp the robot goes to (None: none fits).
-    orientation: hand quaternion (x, y, z, w) for ``chosen``.
+    orientation: hand quaternion (x, y, z, w) for ``chosen``. rejected_unreachable: better grasps passed over, in
+    neither hand rotation reachable at both ends with a transit the arm follows.
     """
 
     target_points: np.ndarray

@@ -19,7 +19,7 @@ contact stiffness, so the measured width keeps shrinking while the gripper tight
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -382,22 +382,42 @@ class PandaDigit:
             return
         target = np.array(self._ee_target_m, dtype=float)
         last_q = self.arm.q_rad
-        if self.arm.track(target, self._orientation):
-            # an exact Newton step: where it put the TCP says whether the command is reachable
-            position, orientation = self.arm.tcp_pose()
-            if self._commanded_target is not None and (
-                    np.linalg.norm(position - target) > REACH_TOLERANCE_M
-                    or np.linalg.norm(rotation_error(self._orientation, orientation.tolist())) > REACH_TOLERANCE_RAD):
-                # out of reach or past a joint limit: the command is held at the last reachable pose
-                self.arm.hold(last_q)
-                self._ee_target_m = self._commanded_target.copy()
-                return
-        else:
-            # the last inverse followed a move of under 2 mm since an exact step, within the joint limits: the
-            # joints reach the target to a few um (vt_gym.sim.kinematics), no forward kinematics needed
-            position, orientation = target, self._orientation
+        reached = self._track(target, self._orientation)
+        if reached is None and self._commanded_target is not None:
+            # out of reach or past a joint limit: the command is held at the last reachable pose
+            self.arm.hold(last_q)
+            self._ee_target_m = self._commanded_target.copy()
+            return
+        position, orientation = reached if reached is not None else self.arm.tcp_pose()
         self._commanded_target = target
         self.impedance.set_target(position, orientation, self.arm.jacobian())
+
+    def _track(self, target_m: np.ndarray,
+               orientation: tuple[float, ...]) -> tuple[np.ndarray, tuple[float, ...] | np.ndarray] | None:
+        """The arm's joints follow a moved command (differential IK); the TCP pose they reach, None if out of reach.
+
+        After an exact Newton step, where it put the TCP says whether the command is reachable. Otherwise the last
+        inverse followed a move of under 2 mm since an exact step, within the joint limits: the joints reach the
+        target to a few um (vt_gym.sim.kinematics), no forward kinematics needed.
+        """
+        if not self.arm.track(target_m, orientation):
+            return target_m, orientation
+        position, reached = self.arm.tcp_pose()
+        if (np.linalg.norm(position - target_m) > REACH_TOLERANCE_M
+                or np.linalg.norm(rotation_error(orientation, reached.tolist())) > REACH_TOLERANCE_RAD):
+            return None
+        return position, reached
+
+    def follows(self, poses: Iterable[tuple[np.ndarray, tuple[float, ...]]]) -> bool:
+        """Whether the arm's differential IK follows these commanded poses (one per control step, as ``command_arm``
+        would) from its present joints without refusing one: a move checked before it is made. Only the kinematic
+        twin moves; the joints are put back and the differential IK starts afresh, as after a ``reset``."""
+        start_q = self.arm.q_rad
+        self.arm.hold(start_q)
+        try:
+            return all(self._track(np.asarray(p, dtype=float), q) is not None for p, q in poses)
+        finally:
+            self.arm.hold(start_q)
 
     def actuate(self) -> None:
         """Everything the robot applies before a physics step: the finger drive, the impedance's wrench on the hand,
