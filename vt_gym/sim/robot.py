@@ -382,31 +382,30 @@ class PandaDigit:
             return
         target = np.array(self._ee_target_m, dtype=float)
         last_q = self.arm.q_rad
-        reached = self._track(target, self._orientation)
-        if reached is None and self._commanded_target is not None:
+        position, orientation, reachable = self._track(target, self._orientation)
+        if not reachable and self._commanded_target is not None:
             # out of reach or past a joint limit: the command is held at the last reachable pose
             self.arm.hold(last_q)
             self._ee_target_m = self._commanded_target.copy()
             return
-        position, orientation = reached if reached is not None else self.arm.tcp_pose()
         self._commanded_target = target
         self.impedance.set_target(position, orientation, self.arm.jacobian())
 
     def _track(self, target_m: np.ndarray,
-               orientation: tuple[float, ...]) -> tuple[np.ndarray, tuple[float, ...] | np.ndarray] | None:
-        """The arm's joints follow a moved command (differential IK); the TCP pose they reach, None if out of reach.
+               orientation: tuple[float, ...]) -> tuple[np.ndarray, tuple[float, ...] | np.ndarray, bool]:
+        """The arm's joints follow a moved command (differential IK): the TCP pose they reach, and whether that is
+        the command (within REACH_TOLERANCE_M / _RAD).
 
         After an exact Newton step, where it put the TCP says whether the command is reachable. Otherwise the last
         inverse followed a move of under 2 mm since an exact step, within the joint limits: the joints reach the
         target to a few um (vt_gym.sim.kinematics), no forward kinematics needed.
         """
         if not self.arm.track(target_m, orientation):
-            return target_m, orientation
+            return target_m, orientation, True
         position, reached = self.arm.tcp_pose()
-        if (np.linalg.norm(position - target_m) > REACH_TOLERANCE_M
-                or np.linalg.norm(rotation_error(orientation, reached.tolist())) > REACH_TOLERANCE_RAD):
-            return None
-        return position, reached
+        reachable = not (np.linalg.norm(position - target_m) > REACH_TOLERANCE_M
+                         or np.linalg.norm(rotation_error(orientation, reached.tolist())) > REACH_TOLERANCE_RAD)
+        return position, reached, reachable
 
     def follows(self, poses: Iterable[tuple[np.ndarray, tuple[float, ...]]]) -> bool:
         """Whether the arm's differential IK follows these commanded poses (one per control step, as ``command_arm``
@@ -415,7 +414,8 @@ class PandaDigit:
         start_q = self.arm.q_rad
         self.arm.hold(start_q)
         try:
-            return all(self._track(np.asarray(p, dtype=float), q) is not None for p, q in poses)
+            return all(self._track(np.asarray(position, dtype=float), orientation)[2]
+                       for position, orientation in poses)
         finally:
             self.arm.hold(start_q)
 
