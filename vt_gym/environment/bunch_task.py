@@ -165,16 +165,23 @@ class PickFromBunchTask(Task):
 
     def _transit_waypoints(self, grasp: Grasp, orientation: Sequence[float]) -> list[Waypoint]:
         """Down in front of the bunch, then in to the retreat pose, in the grasp's hand orientation."""
-        retreat = grasp.center_m - grasp.approach * self.pipeline.retreat_distance_m
+        retreat = self._retreat_m(grasp)
         in_front = retreat + self.bunch.front_direction * self.pipeline.transit_clearance_m
         quat = tuple(float(v) for v in orientation)
         return [Waypoint(in_front, quat), Waypoint(retreat, quat)]  # type: ignore[arg-type]
+
+    def _retreat_m(self, grasp: Grasp) -> np.ndarray:
+        """The retreat pose, ``retreat_distance_m`` back from the pre-grasp along the approach."""
+        return grasp.center_m - grasp.approach * self.pipeline.retreat_distance_m
+
+    def _transit_step_m(self) -> float:
+        return self.pipeline.transit_speed_m_s * self.control_dt
 
     def _move(self, phase: str, scene: Scene, waypoints: list[Waypoint]) -> None:
         robot = scene.robot
         self.phase = phase
         self._transit = Transit(robot.ee_target_m, robot.orientation, waypoints,
-                                self.pipeline.transit_speed_m_s * self.control_dt, phase)
+                                self._transit_step_m(), phase)
 
     def _camera(self, scene: Scene) -> DepthCamera:
         p, bunch = self.pipeline, self.bunch
@@ -201,15 +208,14 @@ class PickFromBunchTask(Task):
         def transit_followed(grasp: Grasp, quat: tuple[float, float, float, float]) -> bool:
             # From the park pose, as the transit will start: a path can pass a joint limit between two reachable ends.
             robot.reset(park, width, orientation=DOWNWARD_ORIENTATION)
-            step_m = self.pipeline.transit_speed_m_s * self.control_dt
             return robot.follows(commanded_poses(robot.ee_target_m, robot.orientation,
-                                                 self._transit_waypoints(grasp, quat), step_m))
+                                                 self._transit_waypoints(grasp, quat), self._transit_step_m()))
 
         try:
             for grasp in plan.grasps:
                 for quat in hand_orientations(grasp):
-                    retreat = grasp.center_m - grasp.approach * self.pipeline.retreat_distance_m
-                    if reachable(grasp.center_m, quat) and reachable(retreat, quat) and transit_followed(grasp, quat):
+                    if (reachable(grasp.center_m, quat) and reachable(self._retreat_m(grasp), quat)
+                            and transit_followed(grasp, quat)):
                         plan.chosen, plan.orientation = grasp, quat
                         return plan
                 plan.rejected_unreachable += 1
