@@ -19,12 +19,12 @@ import vt_gym
 from vt_gym.environment.bunch_task import PickFromBunchTask
 from vt_gym.grasping.sampler import AntipodalSphereSampler
 from vt_gym.sim.bunch import NEIGHBOUR_UPDATE_STEPS, GrapeBunch
-from vt_gym.sim.client import PhysicsConfig, make_client
+from vt_gym.sim.client import make_client
 from vt_gym.sim.kinematics import PANDA_Q_HIGH, PANDA_Q_LOW
 from vt_gym.specs.task_spec import PipelineSpec, load_task
 
 ENV_ID = "vt_gym/PickGrapeFromBunch-v0"
-PHYSICS = PhysicsConfig(time_step_s=1.0 / 720.0, substeps=12, deformable=True)
+PHYSICS = load_task("pick_grape_from_bunch").physics  # the env's own step (envs/pick_grape_from_bunch.toml)
 NEIGHBOUR_STEPS = NEIGHBOUR_UPDATE_STEPS  # physics steps after which every neighbour has been read once
 # The tests reading the env after its approach share it (they only read it): one xdist worker runs them.
 APPROACHED = pytest.mark.xdist_group("bunch-approached")

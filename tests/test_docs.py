@@ -57,3 +57,20 @@ def test_the_site_builds_strictly(tmp_path):
     result = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-d", str(tmp_path / "site")],
                             cwd=ROOT, capture_output=True, text=True, env={**os.environ, "NO_MKDOCS_2_WARNING": "1"})
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_the_bunch_time_step_table_counts_each_step_and_names_the_seeds_whose_outcome_moved(tmp_path):
+    from vt_gym.reporting.results_tables import BUNCH_SEEDS, BUNCH_SEEDS_COARSE_STEP, bunch_time_step
+
+    fields = ("seed", "success", "unstable", "damaged", "truncated", "simulated_s", "damage_cause", "duration_s")
+    runs = {BUNCH_SEEDS_COARSE_STEP: [("3", "True", "False", "230.0"), ("9", "False", "True", "133.7")],
+            BUNCH_SEEDS: [("3", "True", "False", "232.0"), ("9", "True", "False", "239.7")]}
+    for name, rows in runs.items():
+        path = tmp_path / name
+        path.parent.mkdir(parents=True)
+        lines = [",".join(fields)] + [f"{s},{ok},{unstable},False,False,{t},,{t}" for s, ok, unstable, t in rows]
+        path.write_text("\n".join(lines) + "\n")
+    table = bunch_time_step(tmp_path)
+    assert "| 1/720 s | 2 | 1 | 1 | 0 | 0 | 181.8 |" in table
+    assert "| 1/1440 s (default) | 2 | 2 | 0 | 0 | 0 | 235.8 |" in table
+    assert "Seeds whose outcome differs: 9 (unstable at 1/720 s, every berry at 1/1440 s)." in table

@@ -14,6 +14,8 @@ TABLE1_SIM = "baselines/results/table1_sim.csv"
 TABLE1_EPISODES = "baselines/results/episodes.csv"
 # The bunch on more seeds than Table I's three, with the shipped defaults (issue 26: none unstable in >= 20 episodes)
 BUNCH_SEEDS = "baselines/robustness/bunch_seeds/episodes.csv"
+# the same seeds at the detach tasks' 1/720 s step, before the bunch stepped at 1/1440 s
+BUNCH_SEEDS_COARSE_STEP = "baselines/robustness/bunch_seeds_1_720s/episodes.csv"
 BUNCH = "vt_gym/PickGrapeFromBunch-v0"
 TABLE1_PAPER = "baselines/table1_paper.csv"
 ROBUSTNESS = "baselines/robustness"
@@ -199,6 +201,30 @@ def bunch_stability(root: Path) -> str:
     failed = [r for r in rows if r["success"] != "True"]
     lines += [f"- seed {r['seed']}: {_bunch_end(r)}" for r in failed]
     return "\n".join(lines)
+
+
+def bunch_time_step(root: Path) -> str:
+    """The extra bunch seeds at the shipped 1/1440 s physics step and at the detach tasks' 1/720 s: how each ended."""
+    steps = (("1/720 s", read_csv(root / BUNCH_SEEDS_COARSE_STEP)),
+             ("1/1440 s (default)", read_csv(root / BUNCH_SEEDS)))
+    lines = ["| physics step | episodes | picked every berry | unstable | damaged | horizon | simulated s (mean) |",
+             "|---|---|---|---|---|---|---|"]
+    for name, rows in steps:
+        count = {key: sum(r[key] == "True" for r in rows) for key in ("success", "unstable", "damaged", "truncated")}
+        mean_s = sum(float(r["simulated_s"]) for r in rows) / len(rows)
+        lines.append(f"| {name} | {len(rows)} | {count['success']} | {count['unstable']} | {count['damaged']} "
+                     f"| {count['truncated']} | {mean_s:.1f} |")
+    coarse, fine = ({r["seed"]: r for r in rows} for _, rows in steps)
+    changed = [seed for seed in sorted(coarse, key=int)
+               if seed in fine and _outcome(coarse[seed]) != _outcome(fine[seed])]
+    lines += ["", "Seeds whose outcome differs: " + (", ".join(
+        f"{seed} ({_outcome(coarse[seed])} at 1/720 s, {_outcome(fine[seed])} at 1/1440 s)" for seed in changed)
+        if changed else "none") + "."]
+    return "\n".join(lines)
+
+
+def _outcome(row: dict[str, str]) -> str:
+    return "every berry" if row["success"] == "True" else _bunch_end(row)
 
 
 def _ratio(text: str) -> str:

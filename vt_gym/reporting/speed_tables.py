@@ -123,3 +123,9 @@ def speed_franka_grasp(root: Path) -> str:
 def speed_stick_band(root: Path) -> str:
     """The FEM tasks timed with the pads' stick band (the default) and without it (PyBullet's friction alone)."""
     return _versus_table(_record(root, "stick_band"), "band", "no band")
+
+
+def speed_bunch_time_step(root: Path) -> str:
+    """The bunch timed at its 1/1440 s physics step (the default) and at the detach tasks' 1/720 s, run by run in
+    turn: what the finer step its stability needs costs."""
+    return _versus_table(_record(root, "bunch_time_step"), "1/1440 s", "1/720 s")
