@@ -190,11 +190,16 @@ def _bunch_end(row: dict[str, str]) -> str:
             "gave up (`info['pipeline_failure']` names the move)")
 
 
+def _bunch_counts(rows: list[dict[str, str]]) -> dict[str, int]:
+    """How many of the bunch's episodes ended each way (episodes.csv's boolean columns)."""
+    return {key: sum(r[key] == "True" for r in rows) for key in ("success", "unstable", "damaged", "truncated")}
+
+
 def bunch_stability(root: Path) -> str:
     """The bunch's episodes of Table I and of the extra seeds: how many picked every berry, went unstable, damaged."""
     rows = [r for r in read_csv(root / TABLE1_EPISODES) if r["env_id"] == BUNCH] + read_csv(root / BUNCH_SEEDS)
     seeds = sorted(int(r["seed"]) for r in rows)
-    count = {key: sum(r[key] == "True" for r in rows) for key in ("success", "unstable", "damaged", "truncated")}
+    count = _bunch_counts(rows)
     lines = [f"{len(rows)} episodes (seeds {seeds[0]}-{seeds[-1]}): {count['success']} picked every berry without "
              f"damage, {count['unstable']} went unstable, {count['damaged']} damaged a berry, {count['truncated']} "
              "reached the horizon."]
@@ -210,7 +215,7 @@ def bunch_time_step(root: Path) -> str:
     lines = ["| physics step | episodes | picked every berry | unstable | damaged | horizon | simulated s (mean) |",
              "|---|---|---|---|---|---|---|"]
     for name, rows in steps:
-        count = {key: sum(r[key] == "True" for r in rows) for key in ("success", "unstable", "damaged", "truncated")}
+        count = _bunch_counts(rows)
         mean_s = sum(float(r["simulated_s"]) for r in rows) / len(rows)
         lines.append(f"| {name} | {len(rows)} | {count['success']} | {count['unstable']} | {count['damaged']} "
                      f"| {count['truncated']} | {mean_s:.1f} |")
