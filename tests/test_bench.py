@@ -226,3 +226,19 @@ def test_the_drift_table_has_a_row_per_configuration_and_fruit():
     lines = drift_markdown({"rows": rows}).splitlines()
     assert lines[2] == "| shipped | DetachTomato | 13.5 | 1 / 1 | 0.015 | 0.060 (dropped) |"
     assert lines[3] == "| other | DetachWhiteGrape | not detached (horizon) | - | - | - |"
+
+
+def test_turn_about_axis_recovers_a_rotation_of_the_nodes_about_the_stem():
+    """The grip trace's turn of an FEM fruit: nodes turned 22.5 deg about -z (a stem below the fruit) and shifted read
+    as 22.5 deg; their deformation along the axis does not enter."""
+    from vt_gym.bench.grip_trace import turn_about_axis_deg
+
+    rng = np.random.default_rng(0)
+    rest = rng.normal(size=(27, 3)) * 0.01
+    angle = np.radians(22.5)
+    about_minus_z = np.array([[np.cos(angle), np.sin(angle), 0.0], [-np.sin(angle), np.cos(angle), 0.0], [0, 0, 1]])
+    moved = rest @ about_minus_z.T + np.array([0.002, -0.001, 0.03])
+    moved[:, 2] *= 0.8
+    assert turn_about_axis_deg(rest, moved, np.array([0.0, 0.0, -1.0])) == pytest.approx(22.5, abs=1e-9)
+    assert turn_about_axis_deg(rest, moved, np.array([0.0, 0.0, 2.0])) == pytest.approx(-22.5, abs=1e-9)
+    assert turn_about_axis_deg(rest, rest, np.array([0.0, 0.0, -1.0])) == 0.0

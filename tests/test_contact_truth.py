@@ -13,6 +13,7 @@ import pybullet
 import pytest
 
 import vt_gym
+from vt_gym.bench.grip_trace import turn_about_axis_deg
 from vt_gym.policies.explore import RandomExploration
 from vt_gym.policies.scripted import ScriptedGrasp
 from vt_gym.sim.contact_truth import ContactTruth
@@ -295,11 +296,13 @@ def _nodes_in_gel_frames(env: gym.Env) -> list[np.ndarray]:
 @pytest.mark.episode
 def test_a_gripped_grape_touches_holds_and_slips_with_a_slippery_skin():
     """A firm squeeze holds the grape still on its stem. With a slippery skin and a light squeeze the fingers slide
-    over it as they pull (the berry stays on its pedicel, and rolls: its pressed node crosses the pad sideways)."""
+    over it as they pull, by the pull less the hand's lag (the berry stays on its pedicel). Either way the berry, its
+    mesh turned so that each pad faces an edge (envs/detach_white_grape.toml), does not turn about its stem."""
     for friction, slides in ((0.6, False), (0.15, True)):
         env = gym.make("vt_gym/DetachWhiteGrape-v0", friction=friction, **PULL, **NO_DIGITS)
         try:
             obs, _ = env.reset(seed=0)
+            spawned = env.unwrapped.scene.object.nodes_m()
             policy = _scripted(env, squeeze_m=0.004 if not slides else 0.0005, closing_speed_m_s=0.04)
             obs, held = _step_until(env, policy, obs, "move")
             for info in held:
@@ -324,12 +327,15 @@ def test_a_gripped_grape_touches_holds_and_slips_with_a_slippery_skin():
             # the pressed node's own path over the gel, followed here independently: the node nearest to the gel
             # plane as the pull starts (it stays the one PyBullet reports the contact at)
             np.testing.assert_allclose(slid, path, rtol=0.05, atol=2e-5)
+            berry = env.unwrapped.scene.object
+            assert abs(turn_about_axis_deg(spawned, berry.nodes_m(), berry.stem_direction)) < 2.0
             if slides:
-                assert path.min() > 0.003, "the fingers slid millimetres over the berry"
                 both = [all(info["contact_truth"]["slipping"]) for info in pulled]
                 # the compliant hand lags the pull by a few steps (measured: 9 steps, 0.15 s), then slides without stop
                 onset = both.index(True)
                 assert onset <= 12 and all(both[onset:]), both
+                pull_after_lag_m = PULL["motion_speed_m_s"] * (len(pulled) - onset) * env.unwrapped.control_dt
+                assert path.min() > 0.9 * pull_after_lag_m, "the fingers slid over the berry by about the pull"
                 assert pulled[-1]["object"]["detached"] == 0.0, "the stem held the berry back"
             else:  # measured: up to 0.15 mm/s of creep in the grip
                 assert speeds.max() < 0.3 * THRESHOLD_M_S

@@ -68,6 +68,7 @@ class SoftFruitParams(Params):
     success_distance_m: float = number(0.03, 0.001, 1.0)
     drop_distance_m: float = number(0.03, 0.005, 2.0)
     position_noise_m: float = number(0.0, 0.0, 0.05)
+    mesh_turn_deg: float = number(0.0, -180.0, 180.0)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -119,6 +120,10 @@ class SoftFruit:
     success_distance_m: how far the detached, held fruit must be from its rest centre for success (the task's motion).
     drop_distance_m: how far below its rest centre a detached, not held fruit counts as dropped.
     position_noise_m: uniform noise on the spawn position per axis, drawn from the env's rng (0: deterministic).
+    mesh_turn_deg: turn of the tetrahedral mesh about the stem axis at spawn, degrees (0: the file's axes, which put a
+    mesh node on a closing axis along x or y). The faceted mesh pinched at a node is in an unstable pose: the two stem
+    anchors make a hinge along the stem, and at the first slip the fruit snaps about it until an edge faces each pad
+    (docs/notes/fruit-model.md); a turn by half the equator's node spacing starts it in that pose.
     """
 
     pedicel_collides = False  # the single fruits' pedicels are visual only (nothing reaches them)
@@ -206,11 +211,12 @@ class SoftFruit:
             # of dofs 9 and 10 of setJointMotorControlArray share their place), so every fruit a later reset spawned
             # had a 1 N/m spring and the episode differed from the same seed's first (tests/test_determinism.py).
             self.body_id = client.loadSoftBody(
-                str(vtk_path), basePosition=centre.tolist(), mass=self.mass_kg, useNeoHookean=1, NeoHookeanMu=mu,
-                NeoHookeanLambda=lam, NeoHookeanDamping=self.damping_s, useSelfCollision=0, useFaceContact=0,
-                frictionCoeff=self.friction, collisionMargin=self.collision_margin_m, useMassSpring=1,
-                springElasticStiffness=0.0, springDampingStiffness=0.0, useBendingSprings=0,
-                springBendingStiffness=0.0, springDampingAllDirections=0)
+                str(vtk_path), basePosition=centre.tolist(), baseOrientation=self._mesh_turn_xyzw(), mass=self.mass_kg,
+                useNeoHookean=1, NeoHookeanMu=mu, NeoHookeanLambda=lam, NeoHookeanDamping=self.damping_s,
+                useSelfCollision=0, useFaceContact=0, frictionCoeff=self.friction,
+                collisionMargin=self.collision_margin_m, useMassSpring=1, springElasticStiffness=0.0,
+                springDampingStiffness=0.0, useBendingSprings=0, springBendingStiffness=0.0,
+                springDampingAllDirections=0)
         if self.body_id < 0:
             raise RuntimeError(f"loadSoftBody failed for {vtk_path}; is the world a deformable one?")
         # Bound once: on_physics_step reads the mesh every physics step, and BulletClient's attribute lookup costs
@@ -262,6 +268,11 @@ class SoftFruit:
         self._nodes_m = nodes
         self._inv_n_nodes = 1.0 / len(nodes)
         self._vertex_rows = vertex_rows(len(nodes))
+
+    def _mesh_turn_xyzw(self) -> list[float]:
+        """The spawn orientation: ``mesh_turn_deg`` about the stem axis, as a quaternion (x, y, z, w)."""
+        half = math.radians(self.mesh_turn_deg) / 2.0
+        return [float(v) + 0.0 for v in (*(self.stem_direction * math.sin(half)), math.cos(half))]  # + 0.0: no -0.0
 
     def _add_markers(self, client: BulletClient, stem_point_m: np.ndarray) -> None:
         """Static pedicel and branch bodies: the scene a camera (or a person) sees. Collision-free unless the class
