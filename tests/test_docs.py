@@ -70,6 +70,9 @@ def test_the_bunch_time_step_table_counts_each_step_and_names_the_seeds_whose_ou
         path.parent.mkdir(parents=True)
         lines = [",".join(fields)] + [f"{s},{ok},{unstable},False,False,{t},,{t}" for s, ok, unstable, t in rows]
         path.write_text("\n".join(lines) + "\n")
+        step_s = 1.0 / 720.0 if name == BUNCH_SEEDS_COARSE_STEP else 1.0 / 1440.0  # what each run's config recorded
+        config = {"tasks": {"vt_gym/PickGrapeFromBunch-v0": {"physics": {"time_step_s": step_s}}}}
+        path.with_name("config.json").write_text(json.dumps(config))
     table = bunch_time_step(tmp_path)
     assert "| 1/720 s | 2 | 1 | 1 | 0 | 0 | 181.8 |" in table
     assert "| 1/1440 s (default) | 2 | 2 | 0 | 0 | 0 | 235.8 |" in table

@@ -208,10 +208,18 @@ def bunch_stability(root: Path) -> str:
     return "\n".join(lines)
 
 
+def _bunch_step(root: Path, episodes_csv: str) -> str:
+    """The physics step a bunch run recorded in its config.json (next to its episodes.csv), as "1/N s"."""
+    config = read_json(root / Path(episodes_csv).with_name("config.json"))
+    step_s = config["tasks"][BUNCH]["physics"]["time_step_s"]
+    return f"1/{round(1.0 / step_s)} s"
+
+
 def bunch_time_step(root: Path) -> str:
-    """The extra bunch seeds at the shipped 1/1440 s physics step and at the detach tasks' 1/720 s: how each ended."""
-    steps = (("1/720 s", read_csv(root / BUNCH_SEEDS_COARSE_STEP)),
-             ("1/1440 s (default)", read_csv(root / BUNCH_SEEDS)))
+    """The extra bunch seeds at the shipped physics step and at the coarser one they ran at before: how each ended."""
+    coarse_step, fine_step = _bunch_step(root, BUNCH_SEEDS_COARSE_STEP), _bunch_step(root, BUNCH_SEEDS)
+    steps = ((coarse_step, read_csv(root / BUNCH_SEEDS_COARSE_STEP)),
+             (f"{fine_step} (default)", read_csv(root / BUNCH_SEEDS)))
     lines = ["| physics step | episodes | picked every berry | unstable | damaged | horizon | simulated s (mean) |",
              "|---|---|---|---|---|---|---|"]
     for name, rows in steps:
@@ -223,7 +231,8 @@ def bunch_time_step(root: Path) -> str:
     changed = [seed for seed in sorted(coarse, key=int)
                if seed in fine and _outcome(coarse[seed]) != _outcome(fine[seed])]
     lines += ["", "Seeds whose outcome differs: " + (", ".join(
-        f"{seed} ({_outcome(coarse[seed])} at 1/720 s, {_outcome(fine[seed])} at 1/1440 s)" for seed in changed)
+        f"{seed} ({_outcome(coarse[seed])} at {coarse_step}, {_outcome(fine[seed])} at {fine_step})"
+        for seed in changed)
         if changed else "none") + "."]
     return "\n".join(lines)
 
