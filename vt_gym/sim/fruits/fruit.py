@@ -122,7 +122,7 @@ class SoftFruit:
     position_noise_m: uniform noise on the spawn position per axis, drawn from the env's rng (0: deterministic).
     mesh_turn_deg: turn of the tetrahedral mesh about the stem axis at spawn, degrees (0: the file's axes, which put a
     mesh node on a closing axis along x or y). The faceted mesh pinched at a node is in an unstable pose: the two stem
-    anchors make a hinge along the stem, and at the first slip the fruit snaps about it until an edge faces each pad
+    anchors make a hinge along the stem, and as the hand pulls, the fruit snaps about it until an edge faces each pad
     (docs/notes/fruit-model.md); a turn by half the equator's node spacing starts it in that pose.
     """
 
