@@ -62,9 +62,9 @@ class GripTrace(Recorder):
 
     def _turn(self) -> str:
         """An FEM fruit's turn about its stem axis since the first step, or nothing for a rigid object."""
-        obj = self.env.scene.object
-        if self.rest_nodes_m is None or not hasattr(obj, "stem_direction"):
+        if self.rest_nodes_m is None:
             return ""
+        obj = self.env.scene.object
         return f"  turn about stem {turn_about_axis_deg(self.rest_nodes_m, obj.nodes_m(), obj.stem_direction):5.1f} deg"
 
     def after_step(self, obs: Any, reward: float, terminated: bool, truncated: bool, info: dict[str, Any]) -> None:
@@ -72,8 +72,9 @@ class GripTrace(Recorder):
         width, target = float(obs["gripper_width"][0]), float(obs["gripper_width_target"][0])
         falling = self.target_m is not None and target < self.target_m
         tightened, self.falling = self.falling and not falling, falling
-        if self.steps == 1 and hasattr(self.env.scene.object, "nodes_m"):
-            self.rest_nodes_m = self.env.scene.object.nodes_m()
+        obj = self.env.scene.object
+        if self.steps == 1 and hasattr(obj, "nodes_m") and hasattr(obj, "stem_direction"):  # an FEM fruit
+            self.rest_nodes_m = obj.nodes_m()
         period = round(PERIOD_S / self.env.control_dt)
         if tightened or self.steps % period == 0 or terminated or truncated:
             pads = "  ".join(f"{n:3d} points {f:6.2f} N" for n, f in pad_contacts(self.env.scene))
