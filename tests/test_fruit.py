@@ -10,15 +10,30 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pybullet
 import pytest
 from pybullet_utils.bullet_client import BulletClient
 
+import vt_gym  # noqa: F401 - registers the env ids
 from vt_gym.sim.client import PhysicsConfig, build_world
 from vt_gym.sim.fruits import VARIETIES, SoftFruit
 from vt_gym.sim.objects_base import GripState
-from vt_gym.sim.tetmesh import SHIPPED_MESHES, check_mesh, ellipsoid_mesh, read_vtk, signed_volumes_m3, write_vtk
+from vt_gym.sim.tetmesh import (
+    GRIP_RING_DROP_M,
+    SHIPPED_MESHES,
+    TetMesh,
+    check_mesh,
+    ellipsoid_mesh,
+    grip_mesh,
+    read_vtk,
+    refine_pole,
+    shape_quality,
+    signed_volumes_m3,
+    surface_nodes,
+    write_vtk,
+)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -124,7 +139,77 @@ def test_mesh_generation_is_deterministic(tmp_path: Path) -> None:
         assert np.all(signed_volumes_m3(mesh.nodes_m, mesh.tets) > 0.0)
 
 
+@pytest.mark.parametrize("name", sorted(SHIPPED_MESHES))
+@pytest.mark.parametrize("axis", [0, 1])
+def test_a_grip_mesh_rings_each_pole_on_the_closing_axis_at_the_drop(name: str, axis: int) -> None:
+    axes = np.asarray(SHIPPED_MESHES[name])
+    coarse = read_vtk(REPO / "urdf" / "fruits" / name)
+    mesh = grip_mesh(coarse, SHIPPED_MESHES[name], axis)
+    check_mesh(mesh)
+    np.testing.assert_array_equal(mesh.nodes_m[:coarse.n_nodes], coarse.nodes_m)  # the coarse nodes stay first
+    added = mesh.nodes_m[coarse.n_nodes:]
+    on_surface = np.isin(np.arange(coarse.n_nodes, mesh.n_nodes), surface_nodes(mesh))
+    for sign in (1, -1):
+        side = added[np.sign(added[:, axis]) == sign]
+        ring = side[on_surface[np.sign(added[:, axis]) == sign]]
+        assert len(ring) >= 8, "a ring of surface nodes around the pole"
+        np.testing.assert_allclose(np.sum((ring / axes) ** 2, axis=1), 1.0, rtol=1e-9)  # on the ellipsoid
+        np.testing.assert_allclose(axes[axis] - sign * ring[:, axis], GRIP_RING_DROP_M, rtol=1e-6)
+        assert len(side) == len(ring) + 1, "and one node inside, on the pole's edge to the centre"
+    # every tetrahedron at a pole became four (a small one at the pole and a prism cut in three); none inside moved
+    poles = [int(np.argmin(np.linalg.norm(coarse.nodes_m - sign * axes * np.eye(3)[axis], axis=1))) for sign in (1, -1)]
+    at_poles = int(np.count_nonzero(np.isin(coarse.tets, poles).any(axis=1)))
+    assert mesh.n_tets == coarse.n_tets + 3 * at_poles
+    volume = signed_volumes_m3(mesh.nodes_m, mesh.tets).sum()
+    assert signed_volumes_m3(coarse.nodes_m, coarse.tets).sum() <= volume <= 4.0 / 3.0 * np.pi * np.prod(axes)
+
+
+def test_shape_quality_is_one_for_the_regular_tetrahedron_and_small_for_a_sliver() -> None:
+    regular = np.array([[1.0, 1.0, 1.0], [1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, -1.0, 1.0]])
+    sliver = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.01]])
+    tets = np.array([[0, 1, 2, 3]])
+    assert shape_quality(TetMesh(regular, tets))[0] == pytest.approx(1.0)
+    assert shape_quality(TetMesh(sliver, tets))[0] < 0.1
+    with pytest.raises(ValueError, match="shape quality"):
+        check_mesh(TetMesh(sliver, tets))
+
+
+def test_refine_pole_refuses_what_it_cannot_ring() -> None:
+    axes = (0.01, 0.012, 0.009)
+    coarse = ellipsoid_mesh(axes)
+    with pytest.raises(ValueError, match="axis 3"):
+        refine_pole(coarse, axes, 3, 1)
+    with pytest.raises(ValueError, match="deeper than"):
+        refine_pole(coarse, axes, 1, 1, drop_m=0.02)
+    with pytest.raises(ValueError, match="no node on its pole"):
+        refine_pole(coarse, (0.01, 0.013, 0.009), 1, 1)
+
+
 # ----------------------------------------------------------------------------------------------------- parameters
+def test_grip_pole_rings_are_checked_at_construction(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="grip_pole_rings needs mesh_turn_deg = 0"):
+        gym.make("vt_gym/DetachWhiteGrape-v0", grip_pole_rings=True)
+    with pytest.raises(ValueError, match="grip_pole_rings must be"):
+        SoftFruit(variety="tomato", grip_pole_rings="yes")
+    turn = np.radians(10.0)
+    rotation = np.array([[np.cos(turn), -np.sin(turn), 0.0], [np.sin(turn), np.cos(turn), 0.0], [0.0, 0.0, 1.0]])
+    coarse = ellipsoid_mesh(VARIETIES["tomato"].semi_axes_m)
+    turned = write_vtk(TetMesh(coarse.nodes_m @ rotation.T, coarse.tets), tmp_path / "turned.vtk")
+    with pytest.raises(ValueError, match="cannot be ringed: the mesh has no node on its pole"):
+        SoftFruit(variety="tomato", mesh_file=str(turned), grip_pole_rings=True)
+
+
+def test_a_fruit_with_grip_pole_rings_spawns_the_ringed_mesh() -> None:
+    env = gym.make("vt_gym/DetachTomato-v0", grip_pole_rings=True, tactile_enabled=False)
+    try:
+        env.reset(seed=0)
+        nodes = env.unwrapped.scene.object.nodes_m()
+        assert nodes.shape == (27 + 2 * 9, 3)
+        assert env.unwrapped.scene.object.status().unstable is False
+    finally:
+        env.close()
+
+
 def test_unknown_and_out_of_range_parameters_are_rejected() -> None:
     with pytest.raises(TypeError, match="allowed"):
         SoftFruit(variety="white_grape", youngs_modulus=1.0)

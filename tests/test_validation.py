@@ -38,6 +38,7 @@ COMPANIONS: dict[str, dict[str, Any]] = {
     "n_targets": {"n_front": 6},
     "tactile_sensing_width_m": {"tactile_gel_smoothing_sigma_m": 0.0},  # sigma <= sensing_width_m / 4
     "width_m": {"ridge_height_m": 0.0},  # ridges thinner than half the plug
+    "grip_pole_rings": {"mesh_turn_deg": 0.0},  # the rings are around the mesh's own closing axis
 }
 # A range end no shipped task can take: bruise_strain must stay below burst_strain, whose range ends at the same 0.9.
 UNREACHABLE_ENDS = {("bruise_strain", "high")}

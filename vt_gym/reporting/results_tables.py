@@ -28,6 +28,7 @@ TABLE1_PER_POINT = "baselines/earlier/per_point_spring/table1_sim.csv"
 # The Franka Hand's grasp with the converged contact solve, opt-in (docs/robot.md): Table I and the rigid sweep.
 FRANKA_GRASP = "baselines/variants/franka_grasp"
 TABLE1_FRANKA_GRASP = f"{FRANKA_GRASP}/summary.csv"
+TABLE1_GRIP_POLE_RINGS = "baselines/variants/grip_pole_rings/summary.csv"
 
 
 def _fixed(value: float, digits: int = 1) -> str:
@@ -84,21 +85,26 @@ def table1_fidelity(root: Path) -> str:
     ])
 
 
-def _table1_beside(root: Path, other_path: str, labels: tuple[str, str, str], runs: tuple[str, str]) -> str:
+def _table1_beside(root: Path, other_path: str, labels: tuple[str, str, str], runs: tuple[str, str] | None) -> str:
     """Table I of another run beside the shipped run and the paper: the means per task, then each run's three
-    fidelity figures. ``labels``: the columns' short names (other, shipped, paper); ``runs``: the runs' names."""
+    fidelity figures. ``labels``: the columns' short names (other, shipped, paper); ``runs``: the runs' names, or
+    None for a run of only some tasks (its rows, no fidelity figures)."""
     paper = load_table1(root / TABLE1_PAPER)
     other_rows = {r["env_id"]: r for r in read_csv(root / other_path)}
     names = {"duration_s": "duration [s]", "compression_pct": "% compression", "slips": "# slips"}
     header = " | ".join(f"{n} {' / '.join(labels)}" for n in names.values())
     lines = [f"| task | success {' / '.join(labels[:2])} | {header} |", "|---|---|" + "---|" * len(names)]
     for e in read_csv(root / TABLE1_SIM):
+        if runs is None and e["env_id"] not in other_rows:
+            continue
         s, ref = other_rows[e["env_id"]], paper[e["env_id"]]
         success = " / ".join(f"{round(float(r['subtask_success_rate']) * int(r['subtasks']))}/{r['subtasks']}"
                              for r in (s, e))
         cells = [f"{_fixed(float(s[f'{k}_mean']))} / {_fixed(float(e[f'{k}_mean']))} / {_fixed(ref.mean[k])}"
                  for k in names]
         lines.append(f"| {_experiment_label(e['experiment'])} | {success} | " + " | ".join(cells) + " |")
+    if runs is None:
+        return "\n".join(lines)
     lines += ["", "| run | slips' Spearman | durations within 25 % | compressions within x1.5 |", "|---|---|---|---|"]
     for label, path in zip(runs, (other_path, TABLE1_SIM)):
         f = fidelity(root / path, root / TABLE1_PAPER)
@@ -117,6 +123,11 @@ def table1_franka_grasp(root: Path) -> str:
     """Table I with the Franka Hand's grasp and the converged contact solve (opt-in) beside the shipped run."""
     return _table1_beside(root, TABLE1_FRANKA_GRASP, ("grasp", "move", "paper"),
                           ("grasp, 200 solver iterations (opt-in)", "move, 30 solver iterations (shipped)"))
+
+
+def table1_grip_pole_rings(root: Path) -> str:
+    """The detach tasks with their meshes ringed around the grip poles (opt-in) beside the shipped run."""
+    return _table1_beside(root, TABLE1_GRIP_POLE_RINGS, ("ringed", "shipped", "paper"), None)
 
 
 def learned_franka_grasp(root: Path) -> str:

@@ -21,6 +21,12 @@ starts inverted and the NeoHookean energy blows the body up, so every tetrahedro
 checked (``check_mesh``). Bullet's VTK reader (btSoftBodyHelpers::CreateFromVtkFile) is line based: one point per line
 after ``POINTS``, one ``4 a b c d`` cell per line after ``CELLS``, and it stops reading at ``CELL_TYPES``.
 
+A flat pad pressing a coarse mesh's pole node touches the faces around that one node. ``grip_mesh`` refines a mesh
+around the two nodes on a closing axis (``refine_pole``): every edge from the pole is split where the surface has
+fallen ``GRIP_RING_DROP_M`` below the pole's tangent plane, so a pad meets the pole and a ring of nodes around it.
+The fruits use it only on request (``grip_pole_rings``; measured in docs/notes/fruit-model.md, "a ring around the grip
+poles").
+
 ``python -m vt_gym.sim.tetmesh`` regenerates the shipped meshes in urdf/fruits/ deterministically (byte-identical).
 """
 
@@ -41,9 +47,16 @@ SHIPPED_MESHES: dict[str, tuple[float, float, float]] = {
     "grape_black.vtk": (0.0100, 0.0100, 0.0110),
 }
 DEFAULT_DIVISIONS = 2
-# A tetrahedron smaller than this fraction of the mean volume counts as degenerate (would make a stiff, unstable
-# element). The worst element of the elliptical-grid ball at divisions 2..8 is above 0.15 of the mean.
-MIN_VOLUME_RATIO = 0.05
+# Where the ring around a grip pole lies: the surface this far below the pole's tangent plane, half the fruits' 1 mm
+# collision margin, so a flat pad touches the ring through its margin skin under a light grip. Fitted to the held
+# fruits' drift (docs/notes/fruit-model.md, "a ring around the grip poles"): a ring at 0.25 mm let the tomato creep
+# faster and as many grip-and-release trials go unstable (8 of 144 either way); rings at a fixed fraction of the
+# pole's edges missed the tomato's pads (1/2) or blew up the black grape (1/4).
+GRIP_RING_DROP_M = 0.0005
+# A tetrahedron whose mean-ratio shape quality (1 for the regular tetrahedron, 0 for a flat one; A. Liu and B. Joe,
+# BIT 34, 1994) is below this counts as degenerate (a sliver makes a stiff, unstable element). The elliptical-grid
+# ball's worst element at divisions 2..8 is above 0.4, a ringed grip pole's above 0.15.
+MIN_SHAPE_QUALITY = 0.1
 
 
 @dataclass(frozen=True)
@@ -79,6 +92,15 @@ def orient_positive(nodes_m: np.ndarray, tets: np.ndarray) -> np.ndarray:
     return fixed
 
 
+def shape_quality(mesh: TetMesh) -> np.ndarray:
+    """Mean-ratio quality of each tetrahedron, 12 (3 |V|)^(2/3) / (sum of its squared edge lengths)."""
+    x = mesh.nodes_m[mesh.tets]
+    squared_edges = sum(np.sum((x[:, a] - x[:, b]) ** 2, axis=1)
+                        for a, b in itertools.combinations(range(4), 2))
+    volume = np.abs(signed_volumes_m3(mesh.nodes_m, mesh.tets))
+    return 12.0 * (3.0 * volume) ** (2.0 / 3.0) / squared_edges
+
+
 def check_mesh(mesh: TetMesh) -> None:
     """Raise ValueError unless every tetrahedron is positively oriented and none is degenerate."""
     if mesh.tets.ndim != 2 or mesh.tets.shape[1] != 4:
@@ -90,9 +112,9 @@ def check_mesh(mesh: TetMesh) -> None:
     vol = signed_volumes_m3(mesh.nodes_m, mesh.tets)
     if np.any(vol <= 0.0):
         raise ValueError(f"{int(np.sum(vol <= 0.0))} tetrahedra are not positively oriented")
-    ratio = vol.min() / vol.mean()
-    if ratio < MIN_VOLUME_RATIO:
-        raise ValueError(f"degenerate tetrahedron: volume {ratio:.3g} of the mean < {MIN_VOLUME_RATIO}")
+    quality = float(shape_quality(mesh).min())
+    if quality < MIN_SHAPE_QUALITY:
+        raise ValueError(f"degenerate tetrahedron: shape quality {quality:.3g} < {MIN_SHAPE_QUALITY}")
     used = np.zeros(mesh.n_nodes, dtype=bool)
     used[mesh.tets.ravel()] = True
     if not used.all():
@@ -149,6 +171,84 @@ def ellipsoid_mesh(semi_axes_m: tuple[float, float, float], divisions: int = DEF
     mesh = TetMesh(nodes_m=nodes, tets=tet_array)
     check_mesh(mesh)
     return mesh
+
+
+def refine_pole(mesh: TetMesh, semi_axes_m: tuple[float, float, float], axis: int, sign: int,
+                drop_m: float = GRIP_RING_DROP_M) -> TetMesh:
+    """The mesh with a ring of nodes around its pole node on ``sign`` x ``axis`` (0, 1, 2 for x, y, z).
+
+    Every edge from the pole is split once: an edge to a surface node where the ellipsoid (the edge's point pushed
+    radially onto it) lies ``drop_m`` below the pole's tangent plane, an edge into the interior at the mean fraction
+    of those. Each tetrahedron at the pole becomes a small one at the pole and a prism, cut into three tetrahedra
+    with the diagonals from each quadrilateral's lowest node index (so two prisms sharing a face cut it alike).
+    """
+    if sign not in (-1, 1) or axis not in (0, 1, 2):
+        raise ValueError(f"pole must be on axis 0, 1 or 2 with sign +-1, got axis {axis!r}, sign {sign!r}")
+    axes = np.asarray(semi_axes_m, dtype=float)
+    tip = np.zeros(3)
+    tip[axis] = sign * axes[axis]
+    pole = int(np.argmin(np.linalg.norm(mesh.nodes_m - tip, axis=1)))
+    if np.linalg.norm(mesh.nodes_m[pole] - tip) > 1e-9:
+        raise ValueError(f"the mesh has no node on its pole {tip.tolist()}")
+    neighbours = np.unique(mesh.tets[np.any(mesh.tets == pole, axis=1)])
+    neighbours = neighbours[neighbours != pole]
+    on_surface = np.isin(neighbours, surface_nodes(mesh))
+
+    def on_ellipsoid(point: np.ndarray) -> np.ndarray:
+        return point / np.sqrt(np.sum((point / axes) ** 2))
+
+    def drop(node: int, t: float) -> float:
+        point = on_ellipsoid(mesh.nodes_m[pole] + t * (mesh.nodes_m[node] - mesh.nodes_m[pole]))
+        return axes[axis] - sign * point[axis]
+
+    fractions: dict[int, float] = {}
+    for node in neighbours[on_surface]:
+        if drop(int(node), 1.0) <= drop_m:
+            raise ValueError(f"drop_m {drop_m} m is deeper than the pole's neighbour node {int(node)}")
+        low, high = 0.0, 1.0
+        for _ in range(60):  # bisection: the drop grows along the edge
+            middle = (low + high) / 2.0
+            low, high = (middle, high) if drop(int(node), middle) < drop_m else (low, middle)
+        fractions[int(node)] = (low + high) / 2.0
+    inner_fraction = float(np.mean(list(fractions.values())))
+    nodes = list(mesh.nodes_m)
+    ring: dict[int, int] = {}
+    for node in neighbours:
+        t = fractions.get(int(node), inner_fraction)
+        point = mesh.nodes_m[pole] + t * (mesh.nodes_m[node] - mesh.nodes_m[pole])
+        nodes.append(on_ellipsoid(point) if int(node) in fractions else point)
+        ring[int(node)] = len(nodes) - 1
+    tets: list[list[int]] = []
+    for tet in mesh.tets.tolist():
+        if pole not in tet:
+            tets.append(tet)
+            continue
+        far = [v for v in tet if v != pole]
+        near = [ring[v] for v in far]
+        tets.append([pole, *near])
+        tets.extend(_split_prism(near, far))
+    node_array = np.asarray(nodes, dtype=float)
+    out = TetMesh(nodes_m=node_array, tets=orient_positive(node_array, np.asarray(tets, dtype=np.int64)))
+    check_mesh(out)
+    return out
+
+
+def _split_prism(bottom: list[int], top: list[int]) -> list[list[int]]:
+    """Three tetrahedra filling the prism bottom[i] -> top[i], cut by the lowest-index diagonal of each side."""
+    if min(top) < min(bottom):
+        bottom, top = top, bottom
+    first = bottom.index(min(bottom))
+    order = [first, (first + 1) % 3, (first + 2) % 3]
+    b = [bottom[i] for i in order]
+    t = [top[i] for i in order]
+    if min(b[1], t[2]) < min(b[2], t[1]):  # the side b1 b2 t2 t1 cut along b1-t2
+        return [[b[0], b[1], b[2], t[2]], [b[0], b[1], t[2], t[1]], [b[0], t[1], t[2], t[0]]]
+    return [[b[0], b[1], b[2], t[1]], [b[0], t[1], b[2], t[2]], [b[0], t[1], t[2], t[0]]]
+
+
+def grip_mesh(coarse: TetMesh, semi_axes_m: tuple[float, float, float], axis: int) -> TetMesh:
+    """``coarse`` refined around both of its pole nodes on ``axis`` (the closing axis of a detach task)."""
+    return refine_pole(refine_pole(coarse, semi_axes_m, axis, 1), semi_axes_m, axis, -1)
 
 
 def scaled(mesh: TetMesh, factors: tuple[float, float, float]) -> TetMesh:

@@ -29,7 +29,8 @@ from vt_gym.sim.fruits.stiction import PadStiction
 from vt_gym.sim.fruits.varieties import VARIETIES, WORLD_LIMIT_M
 from vt_gym.sim.fruits.vertex_rows import vertex_rows
 from vt_gym.sim.objects_base import GripState, ObjectStatus
-from vt_gym.validation.params import Params, build_dataclass, choice, number, text, vector
+from vt_gym.sim.tetmesh import TetMesh
+from vt_gym.validation.params import Params, boolean, build_dataclass, choice, number, text, vector
 
 # Karnopp's stick band for the nodes on the gel pads (vt_gym.sim.fruits.stiction): a node that moved over its pad
 # slower than this stays where it stuck. Fitted to the held fruits' creep: four times the fastest creep measured, a
@@ -69,6 +70,7 @@ class SoftFruitParams(Params):
     drop_distance_m: float = number(0.03, 0.005, 2.0)
     position_noise_m: float = number(0.0, 0.0, 0.05)
     mesh_turn_deg: float = number(0.0, -180.0, 180.0)
+    grip_pole_rings: bool = boolean(False)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -76,6 +78,9 @@ class SoftFruitParams(Params):
         if self.bruise_strain is not None and not self.bruise_strain < burst:
             raise ValueError(f"bruise_strain must be None or a number in (0, burst_strain={burst}), "
                              f"got {self.bruise_strain!r}")
+        if self.grip_pole_rings and self.mesh_turn_deg != 0.0:
+            raise ValueError(f"grip_pole_rings needs mesh_turn_deg = 0 (the rings are around the mesh's own y axis, "
+                             f"the detach tasks' closing axis), got mesh_turn_deg={self.mesh_turn_deg!r}")
 # Unstable if a node leaves this radius around the rest centre or the bounding box grows beyond this factor.
 _UNSTABLE_DISTANCE_M = 0.5
 _UNSTABLE_BOX_GROWTH = 3.0
@@ -124,6 +129,10 @@ class SoftFruit:
     mesh node on a closing axis along x or y). The faceted mesh pinched at a node is in an unstable pose: the two stem
     anchors make a hinge along the stem, and as the hand pulls, the fruit snaps about it until an edge faces each pad
     (docs/notes/fruit-model.md); a turn by half the equator's node spacing starts it in that pose.
+    grip_pole_rings: opt-in; the mesh refined around its two nodes on the y axis (the detach tasks' closing axis), so
+    each pad presses a pole and a ring of 8 nodes around it (vt_gym.sim.tetmesh.grip_mesh; needs mesh_turn_deg 0).
+    Measured against the coarse mesh in docs/notes/fruit-model.md ("a ring around the grip poles"): 8-9 contact
+    points per pad, but a few grip-and-release trials go unstable, so it is not the tasks' default.
     """
 
     pedicel_collides = False  # the single fruits' pedicels are visual only (nothing reaches them)
@@ -150,6 +159,12 @@ class SoftFruit:
         self.stem_direction = np.asarray(self.stem_direction)
         if not self.mesh_file.is_file():
             raise ValueError(f"mesh_file {str(self.mesh_file)!r} does not exist")
+        if self.grip_pole_rings:  # refined (and cached) now, so that a mesh without pole nodes fails at gym.make
+            try:
+                self._mesh_for_spawn()
+            except ValueError as error:
+                raise ValueError(f"grip_pole_rings: mesh_file {str(self.mesh_file)!r} cannot be ringed: {error}") \
+                    from None
         self._stiction = PadStiction(self.stick_band_m_s) if self.stick_band_m_s > 0.0 else None
         self.uses_pad_touches = self._stiction is not None
         self.body_id: int = -1
@@ -201,7 +216,7 @@ class SoftFruit:
         centre = self.position_m.copy()
         if self.position_noise_m > 0.0:
             centre = centre + rng.uniform(-self.position_noise_m, self.position_noise_m, size=3)
-        vtk_path, mesh = mesh_for(self.mesh_file, tuple(float(v) for v in self.semi_axes_m))
+        vtk_path, mesh = self._mesh_for_spawn()
         mu, lam = lame_for_bullet(self.young_modulus_pa, self.poisson_ratio)
         with quiet_c_stdout():
             # The explicit zero mass-spring keeps episodes reproducible. PyBullet's server reads the spring
@@ -268,6 +283,10 @@ class SoftFruit:
         self._nodes_m = nodes
         self._inv_n_nodes = 1.0 / len(nodes)
         self._vertex_rows = vertex_rows(len(nodes))
+
+    def _mesh_for_spawn(self) -> tuple[Path, TetMesh]:
+        """The VTK file to load and its mesh: the mesh file at the fruit's size, ringed if ``grip_pole_rings``."""
+        return mesh_for(self.mesh_file, tuple(float(v) for v in self.semi_axes_m), 1 if self.grip_pole_rings else None)
 
     def _mesh_turn_xyzw(self) -> list[float]:
         """The spawn orientation: ``mesh_turn_deg`` about the stem axis, as a quaternion (x, y, z, w)."""
