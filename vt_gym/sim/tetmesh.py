@@ -49,9 +49,10 @@ SHIPPED_MESHES: dict[str, tuple[float, float, float]] = {
 DEFAULT_DIVISIONS = 2
 # Where the ring around a grip pole lies: the surface this far below the pole's tangent plane, half the fruits' 1 mm
 # collision margin, so a flat pad touches the ring through its margin skin under a light grip. Fitted to the held
-# fruits' drift (docs/notes/fruit-model.md, "a ring around the grip poles"): a ring at 0.25 mm let the tomato creep
-# faster and as many grip-and-release trials go unstable (8 of 144 either way); rings at a fixed fraction of the
-# pole's edges missed the tomato's pads (1/2) or blew up the black grape (1/4).
+# fruits' drift (docs/notes/fruit-model.md, "a ring around the grip poles"): a ring nearer the pole (about 0.15 mm,
+# the tomato's pole edges split at 1/8) let the held tomato creep at 0.03 mm/s, one at 0.25 mm let as many
+# grip-and-release trials go unstable (8 of 144 either way), and splitting the pole edges at a fixed fraction missed
+# the tomato's pads (1/2) or blew up the black grape (1/4).
 GRIP_RING_DROP_M = 0.0005
 # A tetrahedron whose mean-ratio shape quality (1 for the regular tetrahedron, 0 for a flat one; A. Liu and B. Joe,
 # BIT 34, 1994) is below this counts as degenerate (a sliver makes a stiff, unstable element). The elliptical-grid
