@@ -150,13 +150,14 @@ def test_a_grip_mesh_rings_each_pole_on_the_closing_axis_at_the_drop(name: str, 
     added = mesh.nodes_m[coarse.n_nodes:]
     on_surface = np.isin(np.arange(coarse.n_nodes, mesh.n_nodes), surface_nodes(mesh))
     for sign in (1, -1):
-        side = added[np.sign(added[:, axis]) == sign]
-        ring = side[on_surface[np.sign(added[:, axis]) == sign]]
+        on_side = np.sign(added[:, axis]) == sign
+        side = added[on_side]
+        ring = added[on_side & on_surface]
         assert len(ring) >= 8, "a ring of surface nodes around the pole"
         np.testing.assert_allclose(np.sum((ring / axes) ** 2, axis=1), 1.0, rtol=1e-9)  # on the ellipsoid
         np.testing.assert_allclose(axes[axis] - sign * ring[:, axis], GRIP_RING_DROP_M, rtol=1e-6)
         assert len(side) == len(ring) + 1, "and one node inside, on the pole's edge to the centre"
-    # every tetrahedron at a pole became four (a small one at the pole and a prism cut in three); none inside moved
+    # every tetrahedron at a pole became four (a small one at the pole and a prism cut in three)
     poles = [int(np.argmin(np.linalg.norm(coarse.nodes_m - sign * axes * np.eye(3)[axis], axis=1))) for sign in (1, -1)]
     at_poles = int(np.count_nonzero(np.isin(coarse.tets, poles).any(axis=1)))
     assert mesh.n_tets == coarse.n_tets + 3 * at_poles
