@@ -242,3 +242,25 @@ def test_turn_about_axis_recovers_a_rotation_of_the_nodes_about_the_stem():
     assert turn_about_axis_deg(rest, moved, np.array([0.0, 0.0, -1.0])) == pytest.approx(22.5, abs=1e-9)
     assert turn_about_axis_deg(rest, moved, np.array([0.0, 0.0, 2.0])) == pytest.approx(-22.5, abs=1e-9)
     assert turn_about_axis_deg(rest, rest, np.array([0.0, 0.0, -1.0])) == 0.0
+
+
+@pytest.mark.episode
+def test_fem_stability_traces_a_grip_trial_of_the_shipped_mesh_without_an_inversion():
+    from vt_gym.bench.fem_stability import describe, run
+
+    trace, info, dt = run("grip", "DetachWhiteGrape", 0, {})
+    assert dt == pytest.approx(1.0 / 720.0)
+    assert trace.runs == [] and trace.physics_steps > 1000  # the trial is over a second of 1/720 s steps
+    assert not info["unstable"]
+    line = describe(0, trace, info, dt)
+    assert line.startswith("seed 0: 0 inverted physics steps in 0 runs") and line.endswith(
+        f"at {trace.physics_steps * dt:.2f} s")
+
+
+def test_fem_stability_refuses_an_unknown_workload_and_a_task_without_a_fruit():
+    from vt_gym.bench.fem_stability import run
+
+    with pytest.raises(ValueError, match="workload must be one of"):
+        run("walk", "DetachWhiteGrape", 0, {})
+    with pytest.raises(ValueError, match="holds no single FEM fruit"):
+        run("baseline", "LiftGlass", 0, {})

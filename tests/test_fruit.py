@@ -368,3 +368,48 @@ def test_collision_margin_is_published_for_the_tactile_sensor(rig_factory) -> No
     client, body = rig.client, rig.fruit.body_id
     uid = client.getUserDataId(body, "collision_margin_m")
     assert float(client.getUserData(uid)) == 0.0015
+
+
+# -------------------------------------------------------------------------------------------- stability tracing
+def _invert_one_tetrahedron(rig: FingerRig) -> None:
+    """Mirror a node of a tetrahedron through the plane of its other three: that element is inside out (the node is
+    not one of the stem's anchored nodes, which the stem puts back every step)."""
+    fruit = rig.fruit
+    nodes = fruit.nodes_m().copy()
+    tet = [int(i) for i in fruit._tets[0]]
+    a = next(i for i in tet if i not in fruit._anchored)
+    b, c, d = (i for i in tet if i != a)
+    normal = np.cross(nodes[c] - nodes[b], nodes[d] - nodes[b])
+    normal /= np.linalg.norm(normal)
+    nodes[a] -= 2.0 * float(np.dot(nodes[a] - nodes[b], normal)) * normal
+    rig.client.resetMeshData(fruit.body_id, vertices=nodes.tolist())
+
+
+def test_an_inverted_tetrahedron_latches_the_fruit_unstable(rig_factory) -> None:
+    rig = rig_factory(variety="white_grape")
+    rig.step(5)
+    _invert_one_tetrahedron(rig)
+    rig.fruit.on_physics_step(rig.grip(), TIME_STEP_S)
+    status = rig.fruit.status()
+    assert status.unstable and rig.fruit.unstable_cause == "an inverted tetrahedron"
+
+
+def test_a_stability_trace_sees_the_inversion_and_lets_the_fruit_go_on(rig_factory) -> None:
+    from vt_gym.bench.fem_stability import StabilityTrace
+    from vt_gym.sim.fruits.fruit import INVERTED_CODE
+
+    rig = rig_factory(variety="white_grape")
+    trace = StabilityTrace(rig.fruit)
+    codes: list[int] = []
+    rig.fruit.trace_stability(lambda code: (codes.append(code), trace.record(code)))
+    rig.step(3)
+    _invert_one_tetrahedron(rig)
+    rig.fruit.on_physics_step(rig.grip(), TIME_STEP_S)
+    rig.fruit.on_physics_step(rig.grip(), TIME_STEP_S)
+    assert codes == [0, 0, 0, INVERTED_CODE, INVERTED_CODE]
+    assert not rig.fruit.status().unstable
+    trace.record(0)
+    assert trace.runs == [(3, 2)] and trace.physics_steps == 6 and trace.detached_at_step is None
+    rig.fruit.trace_stability(None)  # the env's check again: the still inverted mesh latches
+    rig.fruit.on_physics_step(rig.grip(), TIME_STEP_S)
+    assert rig.fruit.status().unstable

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -97,6 +98,7 @@ _UNSTABLE_CAUSES = (
     f"bounding box grew more than {_UNSTABLE_BOX_GROWTH}x",
     "an inverted tetrahedron",
 )
+INVERTED_CODE = 4  # stability_code's verdict for an inverted tetrahedron (the only one a stability trace forgives)
 
 
 class SoftFruit:
@@ -171,6 +173,7 @@ class SoftFruit:
         self.pedicel_id: int = -1  # the marker bodies, once spawned
         self.branch_id: int = -1
         self._client: BulletClient | None = None
+        self._stability_trace: Callable[[int], None] | None = None
         self._reset_state()
 
     def _reset_state(self) -> None:
@@ -522,12 +525,23 @@ class SoftFruit:
         lateral_sq = (rx * rx + ry * ry + rz * rz) - s * s
         return 0.0 < s < length and lateral_sq < self._lateral_limit_sq
 
+    def trace_stability(self, record: Callable[[int], None] | None) -> None:
+        """Diagnostics only (``python -m vt_gym.bench.fem_stability``): every physics step's stability code (0 stable,
+        else an index into the unstable causes; INVERTED_CODE for an inverted tetrahedron) goes to ``record``, and an
+        inverted tetrahedron no longer ends the fruit, so that one can see whether the mesh recovers. Non-finite,
+        runaway and grown meshes still latch. ``None`` restores the env's check."""
+        self._stability_trace = record
+
     def _check_stable(self, nodes: np.ndarray) -> bool:
         """NaN, runaway or inverted mesh -> unstable (latched). The distance test uses the bounding box's far corner."""
         if nodes.shape != self._rest_nodes_m.shape:
             code = 1
         else:
             code = stability_code(nodes, self._tets, self._rest_centre_m, self._distance_limit_sq, self._span_limit_sq)
+        if self._stability_trace is not None:
+            self._stability_trace(code)
+            if code == INVERTED_CODE:
+                return True
         if code:
             self._mark_unstable(code)
             return False
