@@ -8,8 +8,8 @@ answered whether forgiving a one-step inversion would make the ringed meshes sta
 "a ring around the grip poles"): it would not.
 
 Usage: ``python -m vt_gym.bench.fem_stability {baseline|grip} TASK SEED [SEED ...] [KEY=VALUE ...]``. ``baseline``
-runs the paper's controller for an episode, ``grip`` one grip-and-release trial per seed (vt_gym.bench.grip_release;
-its 1/720 s step, 12 substeps and 0.5 s pull, DIGITs off). KEY=VALUE: gym.make parameters, e.g.
+runs the paper's controller for an episode, ``grip`` one grip-and-release trial per seed (vt_gym.bench.grip_release,
+its 0.5 s pull, DIGITs off), both at the task's physics step. KEY=VALUE: gym.make parameters, e.g.
 ``grip_pole_rings=True mesh_turn_deg=0``.
 """
 
@@ -21,20 +21,19 @@ from typing import Any
 
 import gymnasium as gym
 
-from vt_gym.bench.grip_release import GripReleaseTrial
+from vt_gym.bench.grip_release import DEFAULT_PULL_STEPS, TRIAL_MAX_STEPS, GripReleaseTrial
 from vt_gym.evaluation.rollout import Recorder, Rollout
 from vt_gym.policies import PaperController
 from vt_gym.sim.fruits.fruit import INVERTED_CODE, SoftFruit
 from vt_gym.validation.assignments import parse_assignments
 
 WORKLOADS = ("baseline", "grip")
-GRIP_TRIAL_STEPS = 900  # vt_gym.bench.grip_release's bound on a trial
-GRIP_PULL_STEPS = 30
 
 
 @dataclass
 class StabilityTrace:
-    """Physics steps counted from the reset: every run of consecutive inverted steps, and when the fruit came off."""
+    """Physics steps counted from the reset: every run of consecutive inverted steps, and the first step that began
+    with the fruit off its stem."""
 
     fruit: SoftFruit
     physics_steps: int = 0
@@ -84,14 +83,14 @@ def run(workload: str, task: str, seed: int,
         raise ValueError(f"workload must be one of {WORKLOADS}, got {workload!r}")
     env_id = task if "/" in task else f"vt_gym/{task}-v0"
     if workload == "grip":
-        env_kwargs = {**env_kwargs, "tactile_enabled": False, "time_step_s": 1.0 / 720.0, "substeps": 12}
+        env_kwargs = {**env_kwargs, "tactile_enabled": False}
     env = gym.make(env_id, **env_kwargs)
     try:
         installer = _TraceInstaller(env)
         if workload == "grip":
-            script = GripReleaseTrial(seed, GRIP_PULL_STEPS)
+            script = GripReleaseTrial(seed, DEFAULT_PULL_STEPS)
             summary = Rollout(env, script, recorders=[script, installer]).episode(
-                seed, max_steps=GRIP_TRIAL_STEPS, stop=script.finished)
+                seed, max_steps=TRIAL_MAX_STEPS, stop=script.finished)
         else:
             summary = Rollout(env, PaperController.from_env(env), recorders=[installer]).episode(seed)
         trace = installer.trace

@@ -24,6 +24,8 @@ from vt_gym.validation.assignments import parse_assignments
 
 TASKS = ("vt_gym/DetachWhiteGrape-v0", "vt_gym/DetachBlackGrape-v0", "vt_gym/DetachTomato-v0")
 SPEEDS = (0.25, 0.5, 0.75, 1.0)
+TRIAL_MAX_STEPS = 900  # a trial's bound (15 s at 60 Hz); an unstable simulation ends it earlier
+DEFAULT_PULL_STEPS = 30  # 0.5 s at 60 Hz
 
 
 class GripReleaseTrial(Recorder):
@@ -71,10 +73,10 @@ class GripReleaseTrial(Recorder):
 
 
 def trial(env: gym.Env, seed: int, pull_steps: int) -> tuple[bool, bool, str]:
-    """(unstable, detached, cause) of one trial; the squeeze and speed follow from ``seed``. At most 900 steps; an
-    episode that ends (an unstable simulation ends it) ends the trial."""
+    """(unstable, detached, cause) of one trial; the squeeze and speed follow from ``seed``. At most
+    ``TRIAL_MAX_STEPS`` steps; an episode that ends (an unstable simulation ends it) ends the trial."""
     script = GripReleaseTrial(seed, pull_steps)
-    info = Rollout(env, script, recorders=[script]).episode(seed, max_steps=900, stop=script.finished).info
+    info = Rollout(env, script, recorders=[script]).episode(seed, max_steps=TRIAL_MAX_STEPS, stop=script.finished).info
     return bool(info["unstable"]), bool(info["object"].get("detached")), info["unstable_cause"]
 
 
@@ -85,7 +87,7 @@ def main(argv: list[str]) -> None:
     env_kwargs = parse_assignments([a for a in argv if "=" in a], "KEY=VALUE")
     dt, substeps = float(positional[0]), int(positional[1])
     per_task = int(positional[2]) if len(positional) > 2 else 16
-    pull_steps = int(round(float(positional[3]) * 60)) if len(positional) > 3 else 30
+    pull_steps = int(round(float(positional[3]) * 60)) if len(positional) > 3 else DEFAULT_PULL_STEPS
     t0, unstable, detached, total = time.perf_counter(), [], 0, 0
     for task in TASKS:
         env = gym.make(task, **{**env_kwargs, "tactile_enabled": False, "time_step_s": dt, "substeps": substeps})
