@@ -29,6 +29,7 @@ TABLE1_PER_POINT = "baselines/earlier/per_point_spring/table1_sim.csv"
 FRANKA_GRASP = "baselines/variants/franka_grasp"
 TABLE1_FRANKA_GRASP = f"{FRANKA_GRASP}/summary.csv"
 TABLE1_GRIP_POLE_RINGS = "baselines/variants/grip_pole_rings/summary.csv"
+TABLE1_GRIP_POLE_RINGS_HALF_STEP = "baselines/variants/grip_pole_rings_1_1440s/summary.csv"
 
 
 def _fixed(value: float, digits: int = 1) -> str:
@@ -128,6 +129,11 @@ def table1_franka_grasp(root: Path) -> str:
 def table1_grip_pole_rings(root: Path) -> str:
     """The detach tasks with their meshes ringed around the grip poles (opt-in) beside the shipped run."""
     return _table1_beside(root, TABLE1_GRIP_POLE_RINGS, ("ringed", "shipped", "paper"), None)
+
+
+def table1_grip_pole_rings_half_step(root: Path) -> str:
+    """The detach tasks ringed around the grip poles at half the physics step (1/1440 s) beside the shipped run."""
+    return _table1_beside(root, TABLE1_GRIP_POLE_RINGS_HALF_STEP, ("ringed at 1/1440 s", "shipped", "paper"), None)
 
 
 def learned_franka_grasp(root: Path) -> str:

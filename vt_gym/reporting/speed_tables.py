@@ -125,6 +125,11 @@ def speed_stick_band(root: Path) -> str:
     return _versus_table(_record(root, "stick_band"), "band", "no band")
 
 
+def speed_grip_pole_rings(root: Path) -> str:
+    """The detach tasks timed as shipped and with the meshes ringed around the grip poles at 1/1440 s (opt-in)."""
+    return _versus_table(_record(root, "grip_pole_rings"), "shipped", "ringed, 1/1440 s")
+
+
 def speed_bunch_time_step(root: Path) -> str:
     """The bunch timed at its 1/1440 s physics step (the default) and at the detach tasks' 1/720 s, run by run in
     turn: what the finer step its stability needs costs."""
