@@ -396,7 +396,7 @@ def test_an_inverted_tetrahedron_latches_the_fruit_unstable(rig_factory) -> None
 
 def test_a_stability_trace_sees_the_inversion_and_lets_the_fruit_go_on(rig_factory) -> None:
     from vt_gym.bench.fem_stability import StabilityTrace
-    from vt_gym.sim.fruits.fruit import INVERTED_CODE
+    from vt_gym.sim.fruits.kernels import INVERTED_CODE
 
     rig = rig_factory(variety="white_grape")
     trace = StabilityTrace(rig.fruit)

@@ -24,7 +24,8 @@ import gymnasium as gym
 from vt_gym.bench.grip_release import DEFAULT_PULL_STEPS, TRIAL_MAX_STEPS, GripReleaseTrial
 from vt_gym.evaluation.rollout import Recorder, Rollout
 from vt_gym.policies import PaperController
-from vt_gym.sim.fruits.fruit import INVERTED_CODE, SoftFruit
+from vt_gym.sim.fruits.fruit import SoftFruit
+from vt_gym.sim.fruits.kernels import INVERTED_CODE
 from vt_gym.validation.assignments import parse_assignments
 
 WORKLOADS = ("baseline", "grip")

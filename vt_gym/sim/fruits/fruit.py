@@ -24,7 +24,7 @@ import pybullet
 from vt_gym.assets import asset_path
 from vt_gym.sim.client import BulletClient, bound, quiet_c_stdout
 from vt_gym.sim.fruits.fem import AnchorReaction, lame_for_bullet
-from vt_gym.sim.fruits.kernels import node_centre, relax_stem, stability_code
+from vt_gym.sim.fruits.kernels import INVERTED_CODE, node_centre, relax_stem, stability_code
 from vt_gym.sim.fruits.mesh_cache import mesh_for
 from vt_gym.sim.fruits.stiction import PadStiction
 from vt_gym.sim.fruits.varieties import VARIETIES, WORLD_LIMIT_M
@@ -98,7 +98,6 @@ _UNSTABLE_CAUSES = (
     f"bounding box grew more than {_UNSTABLE_BOX_GROWTH}x",
     "an inverted tetrahedron",
 )
-INVERTED_CODE = 4  # stability_code's verdict for an inverted tetrahedron (the only one a stability trace forgives)
 
 
 class SoftFruit:

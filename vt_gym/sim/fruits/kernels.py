@@ -84,6 +84,10 @@ def anchor_force(nodes: np.ndarray, tets: np.ndarray, dm_inv: np.ndarray, g: np.
         out[r] = pairwise_sum(pg[r]) - anchored_mass_kg * gravity[r]
 
 
+# stability_code's verdict for an inverted tetrahedron (SoftFruit.trace_stability lets only this one go on).
+INVERTED_CODE = 4
+
+
 @numba.njit(cache=True, nogil=True)
 def stability_code(nodes: np.ndarray, tets: np.ndarray, rest_centre: np.ndarray, distance_limit_sq: float,
                    span_limit_sq: float) -> int:
@@ -117,7 +121,7 @@ def stability_code(nodes: np.ndarray, tets: np.ndarray, rest_centre: np.ndarray,
         c0, c1, c2 = nodes[i3, 0] - nodes[i0, 0], nodes[i3, 1] - nodes[i0, 1], nodes[i3, 2] - nodes[i0, 2]
         det = a0 * (b1 * c2 - b2 * c1) + a1 * (b2 * c0 - b0 * c2) + a2 * (b0 * c1 - b1 * c0)
         if det <= 0.0:
-            return 4
+            return INVERTED_CODE
     return 0
 
 
