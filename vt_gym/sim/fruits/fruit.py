@@ -133,7 +133,8 @@ class SoftFruit:
     grip_pole_rings: opt-in; the mesh refined around its two nodes on the y axis (the detach tasks' closing axis), so
     each pad presses a pole and a ring of 8 nodes around it (vt_gym.sim.tetmesh.grip_mesh; needs mesh_turn_deg 0).
     Measured against the coarse mesh in docs/notes/fruit-model.md ("a ring around the grip poles"): 8-9 contact
-    points per pad, but a few grip-and-release trials go unstable, so it is not the tasks' default.
+    points per pad; at the tasks' 1/720 s step a few grip-and-release trials go unstable, at 1/1440 s none does but
+    a step costs 3-6 times as much, so it is not the tasks' default.
     """
 
     pedicel_collides = False  # the single fruits' pedicels are visual only (nothing reaches them)
