@@ -249,8 +249,8 @@ def test_fem_stability_traces_a_grip_trial_of_the_shipped_mesh_without_an_invers
     from vt_gym.bench.fem_stability import describe, run
 
     trace, info, dt = run("grip", "DetachWhiteGrape", 0, {})
-    assert dt == pytest.approx(1.0 / 720.0)
-    assert trace.runs == [] and trace.physics_steps > 1000  # the trial is over a second of 1/720 s steps
+    assert dt == pytest.approx(1.0 / 1440.0)  # the ringed mesh's step
+    assert trace.runs == [] and trace.physics_steps > 1440  # the trial is over a second of physics steps
     assert not info["unstable"]
     line = describe(0, trace, info, dt)
     assert line.startswith("seed 0: 0 inverted physics steps in 0 runs") and line.endswith(

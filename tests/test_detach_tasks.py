@@ -11,22 +11,36 @@ GRAPES = ["vt_gym/DetachWhiteGrape-v0", "vt_gym/DetachBlackGrape-v0"]
 GRAPE_BASELINE = pytest.mark.xdist_group("grape-baseline")
 
 
-def test_black_grape_needs_more_tightening_than_white_as_fitted():
-    """Paper Table I: black grape 2.67 slips, 18.5 % compression; white 1.33 slips, 13.8 %.
-
-    Fitted to Table I, not a prediction: the black grape's softer flesh and stronger pedicel were chosen to give this
-    ordering (envs/detach_black_grape.toml); the test guards that calibration on the committed evaluation's seeds
-    0-2 (baselines/results/episodes.csv), whose seed 0 the tests below re-run."""
-    slips, compression = {}, {}
+def _committed_grape_means(key: str) -> dict[str, float]:
+    """``key``'s mean over the committed evaluation's seeds 0-2 of each grape (baselines/results/episodes.csv), whose
+    seed 0 the tests below re-run; every one of them succeeded undamaged."""
+    means = {}
     for env_id in GRAPES:
         runs = committed_episodes(env_id)
         assert [r["seed"] for r in runs] == [0, 1, 2], env_id
         assert all(r["success"] and not r["damaged"] for r in runs), env_id
-        slips[env_id] = np.mean([r["slips"] for r in runs])
-        compression[env_id] = np.mean([r["compression_pct"] for r in runs])
+        means[env_id] = float(np.mean([r[key] for r in runs]))
+    return means
+
+
+def test_black_grape_is_compressed_more_than_white_as_fitted():
+    """Paper Table I: black grape 18.5 % compression, white 13.8 %.
+
+    Fitted to Table I, not a prediction: the black grape's softer flesh and stronger pedicel were chosen to give the
+    paper's orderings (envs/detach_black_grape.toml), on the coarse meshes of the time; the test guards that
+    calibration."""
+    compression = _committed_grape_means("compression_pct")
+    white, black = GRAPES
+    assert compression[black] > compression[white], compression
+
+
+@pytest.mark.xfail(strict=True, reason="on the ringed meshes both grapes tighten three times (paper 2.67 and 1.33): "
+                   "the white berry, touched at its pole, needs a third tightening (docs/results/table1.md)")
+def test_black_grape_needs_more_tightening_than_white_as_fitted():
+    """Paper Table I: black grape 2.67 slips, white 1.33. Fitted to Table I on the coarse meshes, as above."""
+    slips = _committed_grape_means("slips")
     white, black = GRAPES
     assert slips[black] > slips[white], slips
-    assert compression[black] > compression[white], compression
 
 
 @pytest.mark.episode

@@ -37,10 +37,10 @@ def test_the_docs_carry_generated_tables_and_name_only_known_generators():
 def test_fidelity_figures_against_the_paper_are_computed_from_table1():
     f = fidelity(ROOT / "baselines/results/table1_sim.csv", ROOT / "baselines/table1_paper.csv")
     assert f.n == 7
-    assert round(f.slips_spearman, 2) == 0.93
+    assert round(f.slips_spearman, 2) == 0.96
     assert len(f.durations_within) == 6
-    assert len(f.compressions_within) == 2
-    assert "0.93" in render(ROOT, "table1-fidelity")
+    assert len(f.compressions_within) == 3
+    assert "0.96" in render(ROOT, "table1-fidelity")
 
 
 def test_every_speed_file_records_its_machine_workload_and_date():

@@ -189,7 +189,9 @@ def test_refine_pole_refuses_what_it_cannot_ring() -> None:
 # ----------------------------------------------------------------------------------------------------- parameters
 def test_grip_pole_rings_are_checked_at_construction(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="grip_pole_rings needs mesh_turn_deg = 0"):
-        gym.make("vt_gym/DetachWhiteGrape-v0", grip_pole_rings=True)
+        gym.make("vt_gym/DetachWhiteGrape-v0", mesh_turn_deg=22.5)  # the task rings its mesh
+    with pytest.raises(ValueError, match=r"semi_axes_m=\(0\.1, 0\.1, 0\.1\) cannot be ringed.*grip_pole_rings=False"):
+        gym.make("vt_gym/DetachTomato-v0", semi_axes_m=(0.1, 0.1, 0.1))
     with pytest.raises(ValueError, match="grip_pole_rings must be"):
         SoftFruit(variety="tomato", grip_pole_rings="yes")
     turn = np.radians(10.0)
@@ -200,12 +202,13 @@ def test_grip_pole_rings_are_checked_at_construction(tmp_path: Path) -> None:
         SoftFruit(variety="tomato", mesh_file=str(turned), grip_pole_rings=True)
 
 
-def test_a_fruit_with_grip_pole_rings_spawns_the_ringed_mesh() -> None:
-    env = gym.make("vt_gym/DetachTomato-v0", grip_pole_rings=True, tactile_enabled=False)
+@pytest.mark.parametrize(("rings", "node_count"), [(True, 27 + 2 * 9), (False, 27)])
+def test_the_detach_tasks_spawn_the_ringed_mesh_unless_asked_not_to(rings: bool, node_count: int) -> None:
+    env = gym.make("vt_gym/DetachTomato-v0", tactile_enabled=False, **({} if rings else {"grip_pole_rings": False}))
     try:
         env.reset(seed=0)
         nodes = env.unwrapped.scene.object.nodes_m()
-        assert nodes.shape == (27 + 2 * 9, 3)
+        assert nodes.shape == (node_count, 3)
         assert env.unwrapped.scene.object.status().unstable is False
     finally:
         env.close()

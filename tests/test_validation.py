@@ -39,6 +39,8 @@ COMPANIONS: dict[str, dict[str, Any]] = {
     "tactile_sensing_width_m": {"tactile_gel_smoothing_sigma_m": 0.0},  # sigma <= sensing_width_m / 4
     "width_m": {"ridge_height_m": 0.0},  # ridges thinner than half the plug
     "grip_pole_rings": {"mesh_turn_deg": 0.0},  # the rings are around the mesh's own closing axis
+    "mesh_turn_deg": {"grip_pole_rings": False},  # (the detach tasks ring their meshes)
+    "semi_axes_m": {"grip_pole_rings": False},  # a fruit over ~16 cm across rings into slivers (a 0.5 mm drop)
 }
 # A range end no shipped task can take: bruise_strain must stay below burst_strain, whose range ends at the same 0.9.
 UNREACHABLE_ENDS = {("bruise_strain", "high")}

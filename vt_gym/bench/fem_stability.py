@@ -10,7 +10,7 @@ answered whether forgiving a one-step inversion would make the ringed meshes sta
 Usage: ``python -m vt_gym.bench.fem_stability {baseline|grip} TASK SEED [SEED ...] [KEY=VALUE ...]``. ``baseline``
 runs the paper's controller for an episode, ``grip`` one grip-and-release trial per seed (vt_gym.bench.grip_release,
 its 0.5 s pull, DIGITs off), both at the task's physics step. KEY=VALUE: gym.make parameters, e.g.
-``grip_pole_rings=True mesh_turn_deg=0``.
+``time_step_s=0.001388888888888889 substeps=12`` (the ringed meshes at 1/720 s).
 """
 
 from __future__ import annotations

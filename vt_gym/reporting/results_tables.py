@@ -25,11 +25,14 @@ LEARNED = "baselines/learned"
 MODELS = "baselines/models"
 # Table I on the earlier default gel, per point springs (`vt-gym evaluate --set gel_model=per_point_spring` gives it)
 TABLE1_PER_POINT = "baselines/earlier/per_point_spring/table1_sim.csv"
+# Table I when the detach tasks' fruits were the coarse 27-node meshes at 1/720 s (the grapes turned 22.5 deg), before
+# they were ringed around the grip poles at 1/1440 s; the opt-in variants below were measured against this run
+TABLE1_COARSE_FRUITS = "baselines/earlier/coarse_fruit_meshes/table1_sim.csv"
 # The Franka Hand's grasp with the converged contact solve, opt-in (docs/robot.md): Table I and the rigid sweep.
 FRANKA_GRASP = "baselines/variants/franka_grasp"
 TABLE1_FRANKA_GRASP = f"{FRANKA_GRASP}/summary.csv"
+# the detach tasks ringed at the coarse meshes' 1/720 s step
 TABLE1_GRIP_POLE_RINGS = "baselines/variants/grip_pole_rings/summary.csv"
-TABLE1_GRIP_POLE_RINGS_HALF_STEP = "baselines/variants/grip_pole_rings_1_1440s/summary.csv"
 
 
 def _fixed(value: float, digits: int = 1) -> str:
@@ -86,16 +89,17 @@ def table1_fidelity(root: Path) -> str:
     ])
 
 
-def _table1_beside(root: Path, other_path: str, labels: tuple[str, str, str], runs: tuple[str, str] | None) -> str:
-    """Table I of another run beside the shipped run and the paper: the means per task, then each run's three
-    fidelity figures. ``labels``: the columns' short names (other, shipped, paper); ``runs``: the runs' names, or
-    None for a run of only some tasks (its rows, no fidelity figures)."""
+def _table1_beside(root: Path, other_path: str, labels: tuple[str, str, str], runs: tuple[str, str] | None,
+                   base_path: str = TABLE1_SIM) -> str:
+    """Table I of another run beside a base run (the shipped one unless ``base_path``) and the paper: the means per
+    task, then each run's three fidelity figures. ``labels``: the columns' short names (other, base, paper);
+    ``runs``: the runs' names, or None for a run of only some tasks (its rows, no fidelity figures)."""
     paper = load_table1(root / TABLE1_PAPER)
     other_rows = {r["env_id"]: r for r in read_csv(root / other_path)}
     names = {"duration_s": "duration [s]", "compression_pct": "% compression", "slips": "# slips"}
     header = " | ".join(f"{n} {' / '.join(labels)}" for n in names.values())
     lines = [f"| task | success {' / '.join(labels[:2])} | {header} |", "|---|---|" + "---|" * len(names)]
-    for e in read_csv(root / TABLE1_SIM):
+    for e in read_csv(root / base_path):
         if runs is None and e["env_id"] not in other_rows:
             continue
         s, ref = other_rows[e["env_id"]], paper[e["env_id"]]
@@ -107,7 +111,7 @@ def _table1_beside(root: Path, other_path: str, labels: tuple[str, str, str], ru
     if runs is None:
         return "\n".join(lines)
     lines += ["", "| run | slips' Spearman | durations within 25 % | compressions within x1.5 |", "|---|---|---|---|"]
-    for label, path in zip(runs, (other_path, TABLE1_SIM)):
+    for label, path in zip(runs, (other_path, base_path)):
         f = fidelity(root / path, root / TABLE1_PAPER)
         lines.append(f"| {label} | {f.slips_spearman:.2f} | {len(f.durations_within)}/{f.n} "
                      f"| {len(f.compressions_within)}/{f.n} |")
@@ -121,19 +125,24 @@ def table1_gel_models(root: Path) -> str:
 
 
 def table1_franka_grasp(root: Path) -> str:
-    """Table I with the Franka Hand's grasp and the converged contact solve (opt-in) beside the shipped run."""
+    """Table I with the Franka Hand's grasp and the converged contact solve (opt-in) beside the run it was measured
+    against (the move, on the coarse fruit meshes of the time)."""
     return _table1_beside(root, TABLE1_FRANKA_GRASP, ("grasp", "move", "paper"),
-                          ("grasp, 200 solver iterations (opt-in)", "move, 30 solver iterations (shipped)"))
+                          ("grasp, 200 solver iterations (opt-in)", "move, 30 solver iterations (shipped)"),
+                          TABLE1_COARSE_FRUITS)
+
+
+def table1_fruit_meshes(root: Path) -> str:
+    """The shipped run (the detach tasks' meshes ringed around the grip poles, at 1/1440 s) beside the earlier one on
+    the coarse meshes at 1/720 s, and the paper."""
+    return _table1_beside(root, TABLE1_COARSE_FRUITS, ("coarse at 1/720 s", "ringed at 1/1440 s", "paper"),
+                          ("coarse meshes at 1/720 s (earlier)", "ringed at 1/1440 s (shipped)"))
 
 
 def table1_grip_pole_rings(root: Path) -> str:
-    """The detach tasks with their meshes ringed around the grip poles (opt-in) beside the shipped run."""
-    return _table1_beside(root, TABLE1_GRIP_POLE_RINGS, ("ringed", "shipped", "paper"), None)
-
-
-def table1_grip_pole_rings_half_step(root: Path) -> str:
-    """The detach tasks ringed around the grip poles at half the physics step (1/1440 s) beside the shipped run."""
-    return _table1_beside(root, TABLE1_GRIP_POLE_RINGS_HALF_STEP, ("ringed at 1/1440 s", "shipped", "paper"), None)
+    """The detach tasks ringed around the grip poles at the coarse meshes' 1/720 s step beside the coarse run."""
+    return _table1_beside(root, TABLE1_GRIP_POLE_RINGS, ("ringed at 1/720 s", "coarse at 1/720 s", "paper"), None,
+                          TABLE1_COARSE_FRUITS)
 
 
 def learned_franka_grasp(root: Path) -> str:

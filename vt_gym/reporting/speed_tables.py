@@ -126,8 +126,9 @@ def speed_stick_band(root: Path) -> str:
 
 
 def speed_grip_pole_rings(root: Path) -> str:
-    """The detach tasks timed as shipped and with the meshes ringed around the grip poles at 1/1440 s (opt-in)."""
-    return _versus_table(_record(root, "grip_pole_rings"), "shipped", "ringed, 1/1440 s")
+    """The detach tasks timed on the coarse meshes at 1/720 s (the defaults when it ran) and ringed around the grip
+    poles at 1/1440 s (the defaults since), run by run in turn."""
+    return _versus_table(_record(root, "grip_pole_rings"), "coarse, 1/720 s", "ringed, 1/1440 s")
 
 
 def speed_bunch_time_step(root: Path) -> str:

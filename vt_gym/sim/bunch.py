@@ -54,7 +54,7 @@ _HORIZONTAL_AXES = ((1.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, -1
 _AXES = np.eye(3)
 # The berries the gripper is not holding are read (mesh, pedicel load, damage, stability) every this many physics
 # steps, the target every step: their bookkeeping was 45 % of a control step when done every step with three
-# neighbours (measured, cProfile), and with no grip on them nothing they do needs a finer clock (6 x 1/720 s = 8 ms).
+# neighbours (measured, cProfile), and with no grip on them nothing they do needs a finer clock (6 x 1/1440 s = 4 ms).
 NEIGHBOUR_UPDATE_STEPS = 6
 
 # FEM parameters passed through to every soft berry (None: the variety's default, sources in vt_gym.sim.fruits),

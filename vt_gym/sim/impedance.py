@@ -12,7 +12,7 @@ damping is critical, D = 2 sqrt(K m), as libfranka's cartesian_impedance_control
 integration at the physics step h is stable and close to the continuous spring-damper while K h^2 / m and
 D h / m stay well below their limits (K h^2/m + 2 D h/m < 4): with the hand's 6.54 kg and 0.2 kg m^2
 (vt_gym.sim.panda_urdf) at the rigid tasks' 1/120 s that is 0.032 and 0.36 (translation), 0.10 and 0.65
-(rotation); at the FEM tasks' 1/720 s 0.0009 and 0.059, 0.003 and 0.11.
+(rotation); at the FEM tasks' 1/1440 s 0.0002 and 0.030, 0.0007 and 0.054.
 """
 
 from __future__ import annotations

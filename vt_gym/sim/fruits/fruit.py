@@ -130,11 +130,11 @@ class SoftFruit:
     mesh node on a closing axis along x or y). The faceted mesh pinched at a node is in an unstable pose: the two stem
     anchors make a hinge along the stem, and as the hand pulls, the fruit snaps about it until an edge faces each pad
     (docs/notes/fruit-model.md); a turn by half the equator's node spacing starts it in that pose.
-    grip_pole_rings: opt-in; the mesh refined around its two nodes on the y axis (the detach tasks' closing axis), so
-    each pad presses a pole and a ring of 8 nodes around it (vt_gym.sim.tetmesh.grip_mesh; needs mesh_turn_deg 0).
-    Measured against the coarse mesh in docs/notes/fruit-model.md ("a ring around the grip poles"): 8-9 contact
-    points per pad; at the tasks' 1/720 s step a few grip-and-release trials go unstable, at 1/1440 s none does but
-    a step costs 3-6 times as much, so it is not the tasks' default.
+    grip_pole_rings: the mesh refined around its two nodes on the y axis (the detach tasks' closing axis), so each
+    pad presses a pole and a ring of 8 nodes around it (vt_gym.sim.tetmesh.grip_mesh; needs mesh_turn_deg 0); off
+    by default here, on in the detach tasks' specs. Measured against the coarse mesh in docs/notes/fruit-model.md
+    ("a ring around the grip poles"): 8-9 contact points per pad instead of 1-4; at 1/720 s a few grip-and-release
+    trials go unstable, at 1/1440 s (the tasks' step) none does, and a control step costs 3-6 times as much.
     """
 
     pedicel_collides = False  # the single fruits' pedicels are visual only (nothing reaches them)
@@ -165,8 +165,9 @@ class SoftFruit:
             try:
                 self._mesh_for_spawn()
             except ValueError as error:
-                raise ValueError(f"grip_pole_rings: mesh_file {str(self.mesh_file)!r} cannot be ringed: {error}") \
-                    from None
+                raise ValueError(f"grip_pole_rings: mesh_file {str(self.mesh_file)!r} at semi_axes_m="
+                                 f"{tuple(float(v) for v in self.semi_axes_m)} cannot be ringed: {error}; "
+                                 f"grip_pole_rings=False spawns it unringed") from None
         self._stiction = PadStiction(self.stick_band_m_s) if self.stick_band_m_s > 0.0 else None
         self.uses_pad_touches = self._stiction is not None
         self.body_id: int = -1

@@ -40,7 +40,8 @@ class Variety:
 # fruit skin on silicone (estimate). Burst: compression at which the skin splits, about 25-35 % for grape berries and
 # 30 % for tomatoes in compression tests (estimate); the paper's undamaged grasps compressed 14-19 %, so bursting is
 # above that. Damping: 5 ms; >= time_step / 2 is required for the explicit elasticity, and 5 ms was more robust than
-# 10 ms in the grip trials at the tasks' 1/720 s step; the viscous stress it adds at the paper's 5 mm/s pulls is < 1 %.
+# 10 ms in the grip trials at 1/720 s (the coarse meshes' step); the viscous stress it adds at the paper's 5 mm/s
+# pulls is < 1 %.
 # Stem stiffness: 3000 N/m, a pulled fruit follows the gripper 0.3-0.7 mm before it comes off. A real pedicel gives a
 # few millimetres (estimate: 400 N/m), but with 400-1000 N/m a black grape held at the limit of slipping blew up in
 # 2 of 8 grip trials, so the shipped value is the softest that passed all of them (measured).
