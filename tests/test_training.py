@@ -86,7 +86,12 @@ def test_train_writes_model_sidecar_and_checkpoints(trained):
     with (out / "learning_curve.csv").open() as fh:
         curve = list(csv.DictReader(fh))
     assert [int(row["timesteps"]) for row in curve] == [0, 1024, 2048]
-    assert all(row["mean_episode_length"] == "300.0" for row in curve)  # untrained: every episode is truncated
+    assert curve[0]["mean_episode_length"] == "300.0"  # before any update: the random policy's episode is truncated
+    for row in curve:  # after updates an episode may end early, and then only by one of the recorded outcomes
+        length = float(row["mean_episode_length"])
+        assert 0.0 < length <= 300.0, row
+        if length < 300.0:
+            assert max(float(row[k]) for k in ("success_rate", "damage_rate", "drop_rate")) > 0.0, row
     assert cv2.imread(str(out / "learning_curve.png")) is not None
 
 
