@@ -128,8 +128,8 @@ def table1_franka_grasp(root: Path) -> str:
     """Table I with the Franka Hand's grasp and the converged contact solve (opt-in) beside the run it was measured
     against (the move, on the coarse fruit meshes of the time)."""
     return _table1_beside(root, TABLE1_FRANKA_GRASP, ("grasp", "move", "paper"),
-                          ("grasp, 200 solver iterations (opt-in)", "move, 30 solver iterations (shipped)"),
-                          TABLE1_COARSE_FRUITS)
+                          ("grasp, 200 solver iterations (opt-in)",
+                           "move, 30 solver iterations (shipped gripper; coarse fruits)"), TABLE1_COARSE_FRUITS)
 
 
 def table1_fruit_meshes(root: Path) -> str:
