@@ -264,3 +264,72 @@ def test_fem_stability_refuses_an_unknown_workload_and_a_task_without_a_fruit():
         run("walk", "DetachWhiteGrape", 0, {})
     with pytest.raises(ValueError, match="holds no single FEM fruit"):
         run("baseline", "LiftGlass", 0, {})
+
+
+def _trace(*scopes: tuple[str, float, float]) -> list[dict]:
+    """A PyBullet profile trace of (scope, start, end) in microseconds, given as PyBullet writes it: each scope's
+    B/E pair when it closes (after those of the scopes inside it), its name numbered."""
+    events = []
+    for k, (name, start, end) in enumerate(scopes):
+        events += [{"ph": "B", "name": f"{name}{k}", "ts": start}, {"ph": "E", "name": f"{name}{k}", "ts": end}]
+    return events
+
+
+def test_the_fem_profile_reads_each_substeps_stages_and_the_cr_solves_iterations():
+    from vt_gym.bench.fem_profile import nested_time_us, read_trace, scope_tree
+
+    multiplies = [("multiply", 20.0 + 2 * k, 21.0 + 2 * k) for k in range(5)]
+    events = _trace(
+        *multiplies, ("CRSolve", 15.0, 40.0), ("solveConstraints", 10.0, 50.0),
+        ("btSoftRigidCollisionAlgorithm::processCollision", 55.0, 65.0),
+        ("performDiscreteCollisionDetection", 50.001, 70.0),  # PyBullet's nudge of a start equal to another's end
+        ("internalSingleStepSimulation", 0.0, 100.0),
+        ("multiply", 211.0, 212.0), ("CRSolve", 210.0, 220.0), ("internalSingleStepSimulation", 200.0, 300.0),
+        ("CMD_REQUEST_ACTUAL_STATE", 300.0, 301.0),
+    )
+    roots = scope_tree(events)
+    assert [r.name for r in roots] == ["internalSingleStepSimulation", "internalSingleStepSimulation",
+                                       "CMD_REQUEST_ACTUAL_STATE"]
+    assert [c.name for c in roots[0].children] == ["solveConstraints", "performDiscreteCollisionDetection"]
+    times = read_trace(events)
+    assert times.substeps == 2 and times.step_us == 200.0
+    assert times.per_substep_ms(times.step_us) == pytest.approx(0.1)
+    # the direct children of a substep only (the first one's CR solve is inside solveConstraints)
+    assert dict(times.stages_us) == pytest.approx(
+        {"solveConstraints": 40.0, "performDiscreteCollisionDetection": 19.999, "CRSolve": 10.0})
+    assert times.cr_iterations == [3, 0]  # multiplies less the two before the loop, never negative
+    assert nested_time_us(events, "CRSolve") == 35.0
+    assert nested_time_us(events, "btSoftRigidCollisionAlgorithm::processCollision") == 10.0
+
+
+def test_the_fem_profile_table_pools_a_rows_windows():
+    from vt_gym.reporting.speed_tables import fem_profile_markdown
+
+    window = {"env_step_ms": 40.0, "physics_ms_per_control_step": 30.0, "profiled_step_ms_per_substep": 1.5,
+              "cr_ms_per_substep": 1.0, "collision_ms_per_substep": 0.25, "cr_solves": 240,
+              "cr_iterations_mean": 300.0, "cr_solves_at_cap": 240, "pad_contact_points": [9, 8]}
+    idle = {**window, "env_step_ms": 20.0, "physics_ms_per_control_step": 10.0, "profiled_step_ms_per_substep": 0.5,
+            "cr_ms_per_substep": 0.0, "cr_iterations_mean": 0.0, "cr_solves_at_cap": 0, "pad_contact_points": [0, 0]}
+    rows = [{"label": "shipped", "env_id": "vt_gym/DetachTomato-v0", "policy": "explore", "windows": [window, idle]},
+            {"label": "shipped", "env_id": "vt_gym/DetachTomato-v0", "policy": "baseline", "windows": [],
+             "ended_at_s": 12.25}]
+    lines = fem_profile_markdown({"rows": rows}).splitlines()
+    assert lines[2] == ("| shipped | DetachTomato | explore | 30.0 | 20.0 (67 %) | 1.000 | 0.500 (50 %) | 150 (50 %) "
+                        "| 0.250 | 4.2 |")
+    assert lines[3] == ("| shipped | DetachTomato | baseline | ended at 12.2 s, before a window "
+                        "| - | - | - | - | - | - |")
+
+
+def test_the_fem_profile_times_and_profiles_real_physics_substeps():
+    """Bullet's timers through PyBullet's profile logging: one control step of the tomato is its 24 substeps, each
+    with one conjugate-residual solve, and the unprofiled window beside it times as many stepSimulation calls."""
+    from vt_gym.bench.fem_profile import profile_policy
+
+    result = profile_policy("vt_gym/DetachTomato-v0", 0, "explore", starts_s=(0.05,), window_steps=1)
+    assert result["substeps_per_control_step"] == 24 and result["resets"] == 0
+    (window,) = result["windows"]
+    assert window["substeps_timed"] == window["profiled_substeps"] == window["cr_solves"] == 24
+    assert 0.0 < window["physics_ms_per_control_step"] < window["env_step_ms"]
+    stages = window["stages_ms_per_substep"]
+    assert 0.0 < window["cr_ms_per_substep"] <= sum(stages.values()) <= window["profiled_step_ms_per_substep"]
+    assert "performDiscreteCollisionDetection" in stages and len(window["pad_contact_points"]) == 2

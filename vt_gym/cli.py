@@ -113,6 +113,15 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         rows, workload = bench_drift(args.label, tasks, args.seed, parse_assignments(args.env_kwarg, "--env-kwarg"),
                                      out=args.out)
         print(drift_markdown({"rows": rows}))
+    elif args.what == "fem":
+        from vt_gym.bench.fem_profile import FRUIT_TASKS, bench_fem
+        from vt_gym.evaluation.selection import normalize_env_id
+        from vt_gym.reporting.speed_tables import fem_profile_markdown
+
+        tasks = [normalize_env_id(name) for name in args.tasks or FRUIT_TASKS]
+        rows, workload = bench_fem(args.label, tasks, args.seed, parse_assignments(args.env_kwarg, "--env-kwarg"),
+                                   out=args.out)
+        print(fem_profile_markdown({"rows": rows}))
     elif args.what == "optics":
         from vt_gym.bench.optics_bench import figure, measure
         from vt_gym.reporting.optics_tables import markdown
@@ -337,11 +346,13 @@ def build_parser() -> argparse.ArgumentParser:
                                          "'detector' (the paper's change detector), 'vector' (parallel envs); "
                                          "'contact': force against image on every object (issue 25); "
                                          "'grip': how hard the gripper squeezes; 'drift': how a held fruit creeps; "
+                                         "'fem': where an FEM task's physics step goes (Bullet's own timers); "
                                          "'optics': saturation, ridge contrast and ms per frame of each optics model, "
                                          "and the figure beside TACTO's frames")
-    bench.add_argument("what", choices=["env", "tactile", "detector", "vector", "contact", "grip", "drift", "optics"])
+    bench.add_argument("what", choices=["env", "tactile", "detector", "vector", "contact", "grip", "drift", "fem",
+                                          "optics"])
     bench.add_argument("--tasks", nargs="*", help="env ids or short names (default: all registered; grip bench: the "
-                       "rough connector; drift bench: the three fruits)")
+                       "rough connector; drift and fem bench: the three fruits)")
     bench.add_argument(
         "--seconds", type=float, default=20.0, help="simulated seconds per env (wall seconds for tactile)"
     )
@@ -363,13 +374,13 @@ def build_parser() -> argparse.ArgumentParser:
                        help="vector bench: DIGIT image size (default 320x240; training's default is 64x48)")
     bench.add_argument("--out", type=Path, metavar="FILE.json",
                        help="also write the rows with the machine, workload, command line and date as JSON")
-    bench.add_argument("--seed", type=int, default=0, help="contact, grip and drift bench: the episodes' seed")
-    bench.add_argument("--env-kwarg", action="append", metavar="KEY=VALUE", help="env, contact, grip and "
-                       "drift bench: an env kwarg of the configuration measured (repeatable)")
+    bench.add_argument("--seed", type=int, default=0, help="contact, grip, drift and fem bench: the episodes' seed")
+    bench.add_argument("--env-kwarg", action="append", metavar="KEY=VALUE", help="env, contact, grip, "
+                       "drift and fem bench: an env kwarg of the configuration measured (repeatable)")
     bench.add_argument("--versus", action="append", metavar="KEY=VALUE", help="env bench: also time each row "
                        "with this kwarg added, in turn with the row's own configuration run by run (repeatable)")
-    bench.add_argument("--label", default="shipped", help="contact, grip and drift bench: the "
-                       "configuration's name in --out (replaces a configuration of that name, else is appended)")
+    bench.add_argument("--label", default="shipped", help="contact, grip, drift and fem bench: "
+                       "the configuration's name in --out (replaces a configuration of that name, else is appended)")
     bench.add_argument("--note", help="with --out: what else ran on the machine, e.g. 'other processes running'")
     bench.set_defaults(func=_cmd_bench)
 

@@ -51,6 +51,7 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "speed-stick-band": speed_tables.speed_stick_band,
     "speed-bunch-time-step": speed_tables.speed_bunch_time_step,
     "speed-grip-pole-rings": speed_tables.speed_grip_pole_rings,
+    "speed-fem-profile": speed_tables.speed_fem_profile,
     "held-drift": drift_tables.held_drift,
     "contact": contact_tables.contact,
     "grip-force": grip_tables.grip,

@@ -135,3 +135,68 @@ def speed_bunch_time_step(root: Path) -> str:
     """The bunch timed at its 1/1440 s physics step (the default) and at the detach tasks' 1/720 s, run by run in
     turn: what the finer step its stability needs costs."""
     return _versus_table(_record(root, "bunch_time_step"), "1/1440 s", "1/720 s")
+
+
+def fem_profile_summary(row: dict[str, Any]) -> dict[str, float]:
+    """A ``vt-gym bench fem`` row's windows pooled: means per control step and per physics substep, and the CR
+    solve's share of the profiled substep; {} for a row without a window."""
+    windows = row["windows"]
+    if not windows:
+        return {}
+
+    def mean(key: str) -> float:
+        return sum(w[key] for w in windows) / len(windows)
+
+    solves = sum(w["cr_solves"] for w in windows)
+    return {
+        "env_step_ms": mean("env_step_ms"),
+        "physics_ms_per_control_step": mean("physics_ms_per_control_step"),
+        "profiled_step_ms_per_substep": mean("profiled_step_ms_per_substep"),
+        "cr_ms_per_substep": mean("cr_ms_per_substep"),
+        "collision_ms_per_substep": mean("collision_ms_per_substep"),
+        "cr_share": mean("cr_ms_per_substep") / mean("profiled_step_ms_per_substep"),
+        "cr_iterations_mean": (sum(w["cr_iterations_mean"] * w["cr_solves"] for w in windows) / solves
+                               if solves else 0.0),
+        "cr_solves_at_cap_share": sum(w["cr_solves_at_cap"] for w in windows) / solves if solves else 0.0,
+        "pad_contact_points_mean": sum(sum(w["pad_contact_points"]) / 2 for w in windows) / len(windows),
+    }
+
+
+def fem_profile_markdown(data: dict[str, Any]) -> str:
+    """One row per configuration, fruit and workload: where its control step and its physics substep go."""
+    lines = ["| configuration | fruit | policy | env.step [ms] | stepSimulation [ms per control step] | substep, "
+             "profiled [ms] | CR solve [ms] (share) | CR iterations (at the cap) | soft-rigid collision [ms] | "
+             "contact points per pad |", "|---" * 10 + "|"]
+    for r in data["rows"]:
+        s = fem_profile_summary(r)
+        head = f"| {r['label']} | {short_task(r['env_id'])} | {r['policy']} |"
+        if not s:
+            lines.append(f"{head} ended at {r['ended_at_s']:.1f} s, before a window |" + " - |" * 6)
+            continue
+        lines.append(
+            f"{head} {s['env_step_ms']:.1f} | {s['physics_ms_per_control_step']:.1f} "
+            f"({100 * s['physics_ms_per_control_step'] / s['env_step_ms']:.0f} %) "
+            f"| {s['profiled_step_ms_per_substep']:.3f} | {s['cr_ms_per_substep']:.3f} ({100 * s['cr_share']:.0f} %) "
+            f"| {s['cr_iterations_mean']:.0f} ({100 * s['cr_solves_at_cap_share']:.0f} %) "
+            f"| {s['collision_ms_per_substep']:.3f} | {s['pad_contact_points_mean']:.1f} |")
+    return "\n".join(lines)
+
+
+def speed_fem_profile(root: Path) -> str:
+    """The docs block ``speed-fem-profile`` (benchmarks/fem_profile.json, ``vt-gym bench fem``)."""
+    record = _record(root, "fem_profile")
+    w = record["workload"]
+    starts = "; ".join(f"{policy} at {', '.join(f'{s:g}' for s in times)} s"
+                       for policy, times in w["window_starts_s"].items())
+    configurations = {r["label"]: " ".join(f"{k}={v}" for k, v in r["env_kwargs"].items()) or "the defaults"
+                      for r in record["rows"]}
+    configured = "; ".join(f"{label}: {kwargs}" for label, kwargs in configurations.items())
+    return "\n".join([
+        fem_profile_markdown(record), "",
+        f"Seed {record['rows'][0]['seed']}, both DIGITs on. Windows of {w['window_steps']} control steps ({starts} of "
+        f"simulated time), each timed unprofiled (env.step, stepSimulation) and then profiled for as many steps "
+        f"(Bullet's timers: a substep's inclusive time, its conjugate-residual solve and the soft-rigid collision "
+        f"pass); the contact points per pad are those at a window's end, averaged over the windows. Bullet's CR "
+        f"solver stops at {w['cr_iteration_cap']} iterations. Configurations ({configured}), each measured by "
+        f"`vt-gym bench fem [--label L --env-kwarg K=V ...] --out benchmarks/fem_profile.json`; the last: "
+        f"{provenance(record)}"])
