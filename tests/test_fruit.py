@@ -19,6 +19,7 @@ from pybullet_utils.bullet_client import BulletClient
 import vt_gym  # noqa: F401 - registers the env ids
 from vt_gym.sim.client import PhysicsConfig, build_world
 from vt_gym.sim.fruits import VARIETIES, SoftFruit
+from vt_gym.sim.fruits.mesh_cache import mesh_for
 from vt_gym.sim.objects_base import GripState
 from vt_gym.sim.tetmesh import (
     GRIP_RING_DROP_M,
@@ -141,10 +142,11 @@ def test_mesh_generation_is_deterministic(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("name", sorted(SHIPPED_MESHES))
 @pytest.mark.parametrize("axis", [0, 1])
-def test_a_grip_mesh_rings_each_pole_on_the_closing_axis_at_the_drop(name: str, axis: int) -> None:
+@pytest.mark.parametrize("drop_m", [GRIP_RING_DROP_M, 0.0003, 0.0025])  # the default and SoftFruit's range ends
+def test_a_grip_mesh_rings_each_pole_on_the_closing_axis_at_the_drop(name: str, axis: int, drop_m: float) -> None:
     axes = np.asarray(SHIPPED_MESHES[name])
     coarse = read_vtk(REPO / "urdf" / "fruits" / name)
-    mesh = grip_mesh(coarse, SHIPPED_MESHES[name], axis)
+    mesh = grip_mesh(coarse, SHIPPED_MESHES[name], axis, drop_m)
     check_mesh(mesh)
     np.testing.assert_array_equal(mesh.nodes_m[:coarse.n_nodes], coarse.nodes_m)  # the coarse nodes stay first
     added = mesh.nodes_m[coarse.n_nodes:]
@@ -155,7 +157,7 @@ def test_a_grip_mesh_rings_each_pole_on_the_closing_axis_at_the_drop(name: str, 
         ring = added[on_side & on_surface]
         assert len(ring) >= 8, "a ring of surface nodes around the pole"
         np.testing.assert_allclose(np.sum((ring / axes) ** 2, axis=1), 1.0, rtol=1e-9)  # on the ellipsoid
-        np.testing.assert_allclose(axes[axis] - sign * ring[:, axis], GRIP_RING_DROP_M, rtol=1e-6)
+        np.testing.assert_allclose(axes[axis] - sign * ring[:, axis], drop_m, rtol=1e-6)
         assert len(side) == len(ring) + 1, "and one node inside, on the pole's edge to the centre"
     # every tetrahedron at a pole became four (a small one at the pole and a prism cut in three)
     poles = [int(np.argmin(np.linalg.norm(coarse.nodes_m - sign * axes * np.eye(3)[axis], axis=1))) for sign in (1, -1)]
@@ -198,8 +200,33 @@ def test_grip_pole_rings_are_checked_at_construction(tmp_path: Path) -> None:
     rotation = np.array([[np.cos(turn), -np.sin(turn), 0.0], [np.sin(turn), np.cos(turn), 0.0], [0.0, 0.0, 1.0]])
     coarse = ellipsoid_mesh(VARIETIES["tomato"].semi_axes_m)
     turned = write_vtk(TetMesh(coarse.nodes_m @ rotation.T, coarse.tets), tmp_path / "turned.vtk")
-    with pytest.raises(ValueError, match="cannot be ringed: the mesh has no node on its pole"):
+    with pytest.raises(ValueError, match="cannot be ringed at grip_ring_drop_m=0.0005: the mesh has no node on its "
+                                         "pole"):
         SoftFruit(variety="tomato", mesh_file=str(turned), grip_pole_rings=True)
+    with pytest.raises(ValueError, match=r"cannot be ringed at grip_ring_drop_m=0.0025: drop_m 0.0025 m is deeper than "
+                                         r"the pole's neighbour node \d+; another grip_ring_drop_m"):
+        gym.make("vt_gym/DetachWhiteGrape-v0", grip_ring_drop_m=0.0025, semi_axes_m=(0.006, 0.006, 0.007))
+
+
+def test_a_deeper_ring_is_spawned_from_a_mesh_file_of_its_own() -> None:
+    """The ring's drop is part of the cached mesh's identity: the fruit spawns the nodes its ring puts 1.5 mm below
+    the poles, and the default ring's file (the tasks' default) is not overwritten by it."""
+    axes = VARIETIES["white_grape"].semi_axes_m
+    default_path, _ = mesh_for(REPO / "urdf" / "fruits" / "grape_white.vtk", axes, 1)
+    env = gym.make("vt_gym/DetachWhiteGrape-v0", tactile_enabled=False, grip_ring_drop_m=0.0015)
+    try:
+        env.reset(seed=0)
+        fruit = env.unwrapped.scene.object
+        path, mesh = fruit._mesh_for_spawn()
+        assert path != default_path and read_vtk(path).n_nodes == read_vtk(default_path).n_nodes == 45
+        # the two poles, then the 2 x 8 ring nodes on the surface: in the file, and in the spawned (settled) fruit
+        np.testing.assert_allclose(np.sort(np.abs(read_vtk(path).nodes_m[:, 1]))[-18:-2], axes[1] - 0.0015, rtol=1e-6)
+        spawned = fruit.nodes_m()[:, 1] - fruit.nodes_m()[:, 1].mean()
+        np.testing.assert_allclose(np.sort(np.abs(spawned))[-18:-2], axes[1] - 0.0015, atol=2e-5)
+    finally:
+        env.close()
+    np.testing.assert_allclose(np.sort(np.abs(read_vtk(default_path).nodes_m[:, 1]))[-18:-2],
+                               axes[1] - GRIP_RING_DROP_M, rtol=1e-6)
 
 
 @pytest.mark.parametrize(("rings", "node_count"), [(True, 27 + 2 * 9), (False, 27)])

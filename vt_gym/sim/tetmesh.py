@@ -247,9 +247,11 @@ def _split_prism(bottom: list[int], top: list[int]) -> list[list[int]]:
     return [[b[0], b[1], b[2], t[1]], [b[0], t[1], b[2], t[2]], [b[0], t[1], t[2], t[0]]]
 
 
-def grip_mesh(coarse: TetMesh, semi_axes_m: tuple[float, float, float], axis: int) -> TetMesh:
-    """``coarse`` refined around both of its pole nodes on ``axis`` (the closing axis of a detach task)."""
-    return refine_pole(refine_pole(coarse, semi_axes_m, axis, 1), semi_axes_m, axis, -1)
+def grip_mesh(coarse: TetMesh, semi_axes_m: tuple[float, float, float], axis: int,
+              drop_m: float = GRIP_RING_DROP_M) -> TetMesh:
+    """``coarse`` refined around both of its pole nodes on ``axis`` (the closing axis of a detach task), the rings
+    ``drop_m`` below the poles' tangent planes."""
+    return refine_pole(refine_pole(coarse, semi_axes_m, axis, 1, drop_m), semi_axes_m, axis, -1, drop_m)
 
 
 def scaled(mesh: TetMesh, factors: tuple[float, float, float]) -> TetMesh:

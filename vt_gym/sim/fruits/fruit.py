@@ -30,7 +30,7 @@ from vt_gym.sim.fruits.stiction import PadStiction
 from vt_gym.sim.fruits.varieties import VARIETIES, WORLD_LIMIT_M
 from vt_gym.sim.fruits.vertex_rows import vertex_rows
 from vt_gym.sim.objects_base import GripState, ObjectStatus
-from vt_gym.sim.tetmesh import TetMesh
+from vt_gym.sim.tetmesh import GRIP_RING_DROP_M, TetMesh
 from vt_gym.validation.params import Params, boolean, build_dataclass, choice, number, text, vector
 
 # Karnopp's stick band for the nodes on the gel pads (vt_gym.sim.fruits.stiction): a node that moved over its pad
@@ -72,6 +72,9 @@ class SoftFruitParams(Params):
     position_noise_m: float = number(0.0, 0.0, 0.05)
     mesh_turn_deg: float = number(0.0, -180.0, 180.0)
     grip_pole_rings: bool = boolean(False)
+    # choice of range: the shipped meshes ring without a degenerate element from 0.3 mm (the tomato) to 2.5 mm (the
+    # grapes, whose pole neighbours lie about 3 mm below the pole)
+    grip_ring_drop_m: float = number(GRIP_RING_DROP_M, 0.0003, 0.0025)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -135,6 +138,10 @@ class SoftFruit:
     by default here, on in the detach tasks' specs. Measured against the coarse mesh in docs/notes/fruit-model.md
     ("a ring around the grip poles"): 8-9 contact points per pad instead of 1-4; at 1/720 s a few grip-and-release
     trials go unstable, at 1/1440 s (the tasks' step) none does, and a control step costs 3-6 times as much.
+    grip_ring_drop_m: with grip_pole_rings, where the ring lies: the surface this far below the pole's tangent plane
+    (vt_gym.sim.tetmesh.GRIP_RING_DROP_M, 0.5 mm, fitted to the held fruits' drift). A deeper ring makes larger,
+    better-shaped elements at the pole (fewer of Bullet's solver iterations, docs/performance.md) and touches the
+    pads later.
     """
 
     pedicel_collides = False  # the single fruits' pedicels are visual only (nothing reaches them)
@@ -166,8 +173,9 @@ class SoftFruit:
                 self._mesh_for_spawn()
             except ValueError as error:
                 raise ValueError(f"grip_pole_rings: mesh_file {str(self.mesh_file)!r} at semi_axes_m="
-                                 f"{tuple(float(v) for v in self.semi_axes_m)} cannot be ringed: {error}; "
-                                 f"grip_pole_rings=False spawns it unringed") from None
+                                 f"{tuple(float(v) for v in self.semi_axes_m)} cannot be ringed at grip_ring_drop_m="
+                                 f"{self.grip_ring_drop_m!r}: {error}; another grip_ring_drop_m in [0.0003, "
+                                 f"0.0025] m, or grip_pole_rings=False (unringed), avoids it") from None
         self._stiction = PadStiction(self.stick_band_m_s) if self.stick_band_m_s > 0.0 else None
         self.uses_pad_touches = self._stiction is not None
         self.body_id: int = -1
@@ -290,7 +298,8 @@ class SoftFruit:
 
     def _mesh_for_spawn(self) -> tuple[Path, TetMesh]:
         """The VTK file to load and its mesh: the mesh file at the fruit's size, ringed if ``grip_pole_rings``."""
-        return mesh_for(self.mesh_file, tuple(float(v) for v in self.semi_axes_m), 1 if self.grip_pole_rings else None)
+        return mesh_for(self.mesh_file, tuple(float(v) for v in self.semi_axes_m), 1 if self.grip_pole_rings else None,
+                        float(self.grip_ring_drop_m))
 
     def _mesh_turn_xyzw(self) -> list[float]:
         """The spawn orientation: ``mesh_turn_deg`` about the stem axis, as a quaternion (x, y, z, w)."""
