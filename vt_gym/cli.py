@@ -37,30 +37,30 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             raise SystemExit("vt-gym: error: --policy baseline needs --tactile on: the paper's controller detects "
                              "touch and slip in the DIGIT images")
         reference = []
-        if args.panda_gym:  # before and after the tasks: the ratio is then measured under the same load drift
-            from vt_gym.bench.panda_gym_reference import bench_panda_gym
+        if args.panda_gym:  # before, between and after the tasks: each task's ratio is to the runs around it
+            from vt_gym.bench.panda_gym_reference import add_ratios, bench_panda_gym, format_ratios
 
             reference.append(bench_panda_gym(args.panda_gym))
         rows = []
         for env_id in ids:
+            task_rows = []
             for policy in policies:
                 for tactile in settings:
                     if policy == "baseline" and not tactile:
                         continue  # the baseline needs the images; the other policies run without them too
                     if versus:
-                        rows.extend(bench_env_versus(env_id, tactile=tactile, seconds=args.seconds,
-                                                     repeat=args.repeat, policy=policy, env_kwargs=env_kwargs,
-                                                     versus_kwargs=versus))
+                        task_rows.extend(bench_env_versus(env_id, tactile=tactile, seconds=args.seconds,
+                                                          repeat=args.repeat, policy=policy, env_kwargs=env_kwargs,
+                                                          versus_kwargs=versus))
                     else:
-                        rows.append(bench_env_repeated(env_id, tactile=tactile, seconds=args.seconds,
-                                                       repeat=args.repeat, policy=policy, env_kwargs=env_kwargs))
+                        task_rows.append(bench_env_repeated(env_id, tactile=tactile, seconds=args.seconds,
+                                                            repeat=args.repeat, policy=policy, env_kwargs=env_kwargs))
                     print(f"  {env_id} tactile={'on' if tactile else 'off'} policy={policy}: "
-                          f"RTF {rows[-1].real_time_factor:.1f}", file=sys.stderr)
-        if args.panda_gym:
-            from vt_gym.bench.panda_gym_reference import add_ratios, format_ratios
-
-            reference.append(bench_panda_gym(args.panda_gym))
-            add_ratios(rows, reference)
+                          f"RTF {task_rows[-1].real_time_factor:.1f}", file=sys.stderr)
+            if args.panda_gym:
+                reference.append(bench_panda_gym(args.panda_gym))
+                add_ratios(task_rows, reference[-2:])
+            rows.extend(task_rows)
         print(format_env_bench(rows))
         if reference:
             print("\n" + format_ratios(rows, reference))
@@ -363,9 +363,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="env bench: who drives the episodes (one or more); auto = the exploring policy with the "
                             "DIGITs on and off and the paper's baseline with them on (it needs their images)")
     bench.add_argument("--panda-gym", metavar="PYTHON",
-                       help="env bench: also time panda-gym's PandaPickAndPlace-v3 under random actions (before and "
-                            "after the tasks) in this interpreter, which has panda-gym installed, and report each "
-                            "row's steps/s as a ratio to it (issue 25's speed target)")
+                       help="env bench: also time panda-gym's PandaPickAndPlace-v3 under random actions (before, "
+                            "between and after the tasks) in this interpreter, which has panda-gym installed, and "
+                            "report each row's steps/s as a ratio to the runs just before and after its task (issue "
+                            "25's speed target)")
     bench.add_argument("--envs", type=_positive_int, default=2, help="vector bench: envs in parallel (>= 2)")
     kinds = ["AsyncVectorEnv", "SubprocVecEnv", "HybridVecEnv"]  # vt_gym.bench.vector_bench.VECTOR_KINDS
     bench.add_argument("--vector-envs", nargs="+", choices=kinds, default=kinds,

@@ -45,6 +45,7 @@ class EnvBenchRow:
     real_time_factor_min: float = 0.0  # over the runs (a shared VM's run-to-run spread is several percent)
     real_time_factor_max: float = 0.0
     ratio_to_panda_gym: float | None = None  # control_steps_per_s over panda-gym's (``--panda-gym``), same run
+    panda_gym_steps_per_s: float | None = None  # the reference that ratio is to (the runs bracketing the row's task)
     env_kwargs: dict[str, Any] = field(default_factory=dict)  # gym.make's parameters of the configuration timed
 
     @property

@@ -62,15 +62,17 @@ def bench_panda_gym(python: str, *, steps: int = 1500, seed: int = 0, env_id: st
 
 
 def reference_steps_per_s(runs: list[dict]) -> float:
-    """The reference's steps per second over several runs (before and after the tasks): total steps over total
-    env time, so a load that changed during the bench weighs in on both sides."""
+    """The reference's steps per second over several runs (those bracketing a task): total steps over total env
+    time, so a load that changed during the task weighs in on both sides."""
     return sum(r["steps"] for r in runs) / sum(r["step_s"] + r["reset_s"] for r in runs)
 
 
 def add_ratios(rows: list, runs: list[dict]) -> None:
-    """Set each bench row's ``ratio_to_panda_gym``: its env steps per second over the reference's."""
+    """Set each bench row's ``ratio_to_panda_gym``, its env steps per second over the reference's in ``runs`` (the
+    runs just before and after the rows' task), and that reference speed (``panda_gym_steps_per_s``)."""
     reference = reference_steps_per_s(runs)
     for row in rows:
+        row.panda_gym_steps_per_s = reference
         row.ratio_to_panda_gym = row.control_steps_per_s / reference
 
 
@@ -79,9 +81,10 @@ def format_ratios(rows: list, runs: list[dict]) -> str:
     rigid tasks under the exploring policy with both DIGITs)."""
     lines = [f"{REFERENCE_ENV_ID} (random actions, no images): "
              + ", ".join(f"{r['control_steps_per_s']:.0f}" for r in runs)
-             + f" steps/s (runs before / after), {reference_steps_per_s(runs):.0f} over both",
-             "| env id | tactile | policy | env steps/s | ratio to panda-gym |", "|---|---|---|---|---|"]
+             + " steps/s (runs before, between and after the tasks)",
+             "| env id | tactile | policy | env steps/s | panda-gym steps/s | ratio to panda-gym |",
+             "|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r.env_id} | {'on' if r.tactile else 'off'} | {r.policy} | {r.control_steps_per_s:.0f} "
-                     f"| {r.ratio_to_panda_gym:.2f} |")
+                     f"| {r.panda_gym_steps_per_s:.0f} | {r.ratio_to_panda_gym:.2f} |")
     return "\n".join(lines)
