@@ -28,6 +28,7 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "table1-fidelity": results_tables.table1_fidelity,
     "table1-gel-models": results_tables.table1_gel_models,
     "table1-franka-grasp": results_tables.table1_franka_grasp,
+    "table1-franka-grasp-ringed": results_tables.table1_franka_grasp_ringed,
     "table1-grip-pole-rings": results_tables.table1_grip_pole_rings,
     "table1-fruit-meshes": results_tables.table1_fruit_meshes,
     "robustness-franka-grasp": results_tables.robustness_franka_grasp,

@@ -33,6 +33,8 @@ FRANKA_GRASP = "baselines/variants/franka_grasp"
 TABLE1_FRANKA_GRASP = f"{FRANKA_GRASP}/summary.csv"
 # the detach tasks ringed at the coarse meshes' 1/720 s step
 TABLE1_GRIP_POLE_RINGS = "baselines/variants/grip_pole_rings/summary.csv"
+# the Franka Hand's grasp on the detach tasks' shipped (ringed) fruits
+TABLE1_FRANKA_GRASP_RINGED = "baselines/variants/franka_grasp_ringed_fruits/summary.csv"
 
 
 def _fixed(value: float, digits: int = 1) -> str:
@@ -130,6 +132,11 @@ def table1_franka_grasp(root: Path) -> str:
     return _table1_beside(root, TABLE1_FRANKA_GRASP, ("grasp", "move", "paper"),
                           ("grasp, 200 solver iterations (opt-in)",
                            "move, 30 solver iterations (shipped gripper; coarse fruits)"), TABLE1_COARSE_FRUITS)
+
+
+def table1_franka_grasp_ringed(root: Path) -> str:
+    """The Franka Hand's grasp (opt-in) on the detach tasks' shipped ringed fruits beside the shipped run."""
+    return _table1_beside(root, TABLE1_FRANKA_GRASP_RINGED, ("grasp", "move", "paper"), None)
 
 
 def table1_fruit_meshes(root: Path) -> str:
