@@ -291,15 +291,15 @@ def test_the_fem_profile_reads_each_substeps_stages_and_the_cr_solves_iterations
     assert [r.name for r in roots] == ["internalSingleStepSimulation", "internalSingleStepSimulation",
                                        "CMD_REQUEST_ACTUAL_STATE"]
     assert [c.name for c in roots[0].children] == ["solveConstraints", "performDiscreteCollisionDetection"]
-    times = read_trace(events)
+    times = read_trace(roots)
     assert times.substeps == 2 and times.step_us == 200.0
     assert times.per_substep_ms(times.step_us) == pytest.approx(0.1)
     # the direct children of a substep only (the first one's CR solve is inside solveConstraints)
     assert dict(times.stages_us) == pytest.approx(
         {"solveConstraints": 40.0, "performDiscreteCollisionDetection": 19.999, "CRSolve": 10.0})
     assert times.cr_iterations == [3, 0]  # multiplies less the two before the loop, never negative
-    assert nested_time_us(events, "CRSolve") == 35.0
-    assert nested_time_us(events, "btSoftRigidCollisionAlgorithm::processCollision") == 10.0
+    assert nested_time_us(roots, "CRSolve") == 35.0
+    assert nested_time_us(roots, "btSoftRigidCollisionAlgorithm::processCollision") == 10.0
 
 
 def test_the_fem_profile_table_pools_a_rows_windows():

@@ -109,12 +109,12 @@ def scope_tree(events: Sequence[Mapping[str, Any]]) -> list[Scope]:
     return closed
 
 
-def read_trace(events: Sequence[Mapping[str, Any]]) -> StageTimes:
-    """Stage times of a PyBullet profile trace (microseconds): every direct child of a physics substep
-    (``internalSingleStepSimulation``) with its inclusive time, and per ``CRSolve`` its iterations (the ``multiply``
-    calls inside it less the two before its loop: A x0 and A p0)."""
+def read_trace(roots: Sequence[Scope]) -> StageTimes:
+    """Stage times of a PyBullet profile trace's scopes (``scope_tree``; microseconds): every direct child of a
+    physics substep (``internalSingleStepSimulation``) with its inclusive time, and per ``CRSolve`` its iterations
+    (the ``multiply`` calls inside it less the two before its loop: A x0 and A p0)."""
     times = StageTimes()
-    for root in scope_tree(events):
+    for root in roots:
         for scope in root.walk():
             if scope.name == STEP_SCOPE:
                 times.substeps += 1
@@ -127,15 +127,15 @@ def read_trace(events: Sequence[Mapping[str, Any]]) -> StageTimes:
     return times
 
 
-def nested_time_us(events: Sequence[Mapping[str, Any]], scope_name_: str) -> float:
-    """The inclusive time of every outermost scope named ``scope_name_`` in the trace (microseconds)."""
+def nested_time_us(roots: Sequence[Scope], scope_name_: str) -> float:
+    """The inclusive time of every outermost scope named ``scope_name_`` among a trace's scopes (microseconds)."""
 
     def outermost(scope: Scope) -> float:
         if scope.name == scope_name_:
             return scope.duration_us
         return sum(outermost(child) for child in scope.children)
 
-    return sum(outermost(root) for root in scope_tree(events))
+    return sum(outermost(root) for root in roots)
 
 
 def _policy(name: str, env: gym.Env, seed: int) -> tuple[Callable[[Any], np.ndarray], Callable[[], None]]:
@@ -215,7 +215,8 @@ def profile_policy(env_id: str, seed: int, policy: str, env_kwargs: Mapping[str,
                 events.extend(segment)
                 if ended:
                     episodes.after_end(dt)
-            stages = read_trace(events)
+            roots = scope_tree(events)  # built once: a window's trace is about 100 000 events
+            stages = read_trace(roots)
             windows.append({
                 "start_s": start_s,
                 "env_step_ms": 1e3 * step_s / timed_steps,
@@ -225,9 +226,9 @@ def profile_policy(env_id: str, seed: int, policy: str, env_kwargs: Mapping[str,
                 "profiled_substeps": stages.substeps,
                 "profiled_step_ms_per_substep": stages.per_substep_ms(stages.step_us),
                 "stages_ms_per_substep": {k: stages.per_substep_ms(v) for k, v in sorted(stages.stages_us.items())},
-                "cr_ms_per_substep": stages.per_substep_ms(nested_time_us(events, CR_SCOPE)),
+                "cr_ms_per_substep": stages.per_substep_ms(nested_time_us(roots, CR_SCOPE)),
                 "collision_ms_per_substep": stages.per_substep_ms(
-                    nested_time_us(events, "btSoftRigidCollisionAlgorithm::processCollision")),
+                    nested_time_us(roots, "btSoftRigidCollisionAlgorithm::processCollision")),
                 "cr_solves": len(stages.cr_iterations),
                 "cr_iterations_mean": float(np.mean(stages.cr_iterations)) if stages.cr_iterations else 0.0,
                 "cr_solves_at_cap": sum(n >= CR_ITERATION_CAP for n in stages.cr_iterations),

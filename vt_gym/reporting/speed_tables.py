@@ -54,15 +54,10 @@ def speed_env(root: Path) -> str:
     if reference:
         rates = ", ".join(f"{run['control_steps_per_s']:.0f}" for run in reference)
         overall = sum(r["steps"] for r in reference) / sum(r["step_s"] + r["reset_s"] for r in reference)
-        if len(reference) == len(w["tasks"]) + 1:  # timed before, between and after the tasks
-            lines.append(f"panda-gym's PandaPickAndPlace-v3 under random actions (resets counted, no images), in the "
-                         f"same run before, between and after the tasks: {rates} steps/s ({overall:.0f} over all); "
-                         "x panda-gym = the row's env steps/s over the reference's in the runs just before and after "
-                         "its task.")
-        else:
-            lines.append(f"panda-gym's PandaPickAndPlace-v3 under random actions (resets counted, no images), in the "
-                         f"same run before and after the tasks: {rates} steps/s, {overall:.0f} over both; x panda-gym "
-                         "= the row's env steps/s over that.")
+        lines.append(f"panda-gym's PandaPickAndPlace-v3 under random actions (resets counted, no images), in the "
+                     f"same run before, between and after the tasks: {rates} steps/s ({overall:.0f} over all); "
+                     "x panda-gym = the row's env steps/s over the reference's in the runs just before and after "
+                     "its task.")
     return "\n".join(lines)
 
 
