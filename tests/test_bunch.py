@@ -94,6 +94,27 @@ def test_bunch_berries_are_fem_touching_neighbours_with_seeded_variation():
         client2.disconnect()
 
 
+def test_ringed_berries_are_ringed_around_their_vertical_poles_and_rest_stably():
+    """grip_pole_rings (opt-in in the bunch): every soft berry is refined around its two poles on world z, the axis its
+    sampled grasps close along, and the ringed row rests on its pedicels as the coarse one does."""
+    bunch, client = _spawned_bunch(0, grip_pole_rings=True)
+    try:
+        for berry, slot in zip(bunch.berries, (s for s in bunch.slots if s.soft)):
+            nodes = berry.nodes_m()
+            assert len(nodes) == 27 + 2 * 9
+            height = np.abs(nodes[:, 2] - slot.centre_m[2])
+            # the two poles on z, then the 2 x 8 ring nodes GRIP_RING_DROP_M below them (settled under gravity)
+            np.testing.assert_allclose(np.sort(height)[-18:-2], slot.semi_axes_m[2] - 0.0005, atol=1e-4)
+        for _ in range(360):
+            client.stepSimulation()
+        bunch.on_physics_step(_no_grip(), PHYSICS.time_step_s)
+        status = bunch.status()
+        assert not status.unstable and not status.damaged
+        assert status.extra["neighbour_peak_strain"] < 0.05
+    finally:
+        client.disconnect()
+
+
 def _no_grip():
     from vt_gym.sim.objects_base import GripState
 
@@ -160,6 +181,10 @@ def test_bad_parameters_give_clear_errors():
         GrapeBunch(young_modulus_pa=-1.0)
     with pytest.raises(TypeError, match="unknown parameter"):
         GrapeBunch(n_berries=5)
+    # the smallest berry the layout can draw (4.8 mm, elongated 1.1 along the pedicel) cannot be ringed 2.5 mm deep
+    with pytest.raises(ValueError, match=r"semi_axes_m=\(0\.0048, 0\.00528.*grip_ring_drop_m=0.0025"):
+        GrapeBunch(grip_pole_rings=True, berry_radius_m=0.005, berry_radius_spread_m=0.0002, grip_ring_drop_m=0.0025)
+    GrapeBunch(grip_ring_drop_m=0.0025, berry_radius_m=0.005)  # unringed: the depth is not used
     with pytest.raises(ValueError, match="cone_half_angle_deg"):
         PipelineSpec(cone_half_angle_deg=0.0)
     with pytest.raises(ValueError, match="camera_width"):

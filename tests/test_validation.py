@@ -142,7 +142,8 @@ def test_the_ends_of_every_range_are_accepted(env_id: str, name: str):
     for end, value in _range_ends(_constraint(spec, name)).items():
         if (name, end) in UNREACHABLE_ENDS:
             continue
-        overrides = {**COMPANIONS.get(name, {}), name: value}
+        companions = {k: v for k, v in COMPANIONS.get(name, {}).items() if k in spec.override_names()}
+        overrides = {**companions, name: value}
         group, field_name = spec.override_names()[name]
         changed = spec.with_overrides(**overrides)
         if group == "tactile":

@@ -12,6 +12,8 @@ from __future__ import annotations
 import json
 import subprocess
 
+from vt_gym.reporting.data import reference_steps_per_s
+
 REFERENCE_ENV_ID = "PandaPickAndPlace-v3"
 
 # Run by the other interpreter: reset(seed), then random actions (the action space seeded), reset when an episode
@@ -59,12 +61,6 @@ def bench_panda_gym(python: str, *, steps: int = 1500, seed: int = 0, env_id: st
     result = json.loads(done.stdout.strip().splitlines()[-1])
     result["control_steps_per_s"] = result["steps"] / (result["step_s"] + result["reset_s"])
     return result
-
-
-def reference_steps_per_s(runs: list[dict]) -> float:
-    """The reference's steps per second over several runs (those bracketing a task): total steps over total env
-    time, so a load that changed during the task weighs in on both sides."""
-    return sum(r["steps"] for r in runs) / sum(r["step_s"] + r["reset_s"] for r in runs)
 
 
 def add_ratios(rows: list, runs: list[dict]) -> None:

@@ -11,7 +11,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from vt_gym.reporting import contact_tables, drift_tables, grip_tables, optics_tables, results_tables, speed_tables
+from vt_gym.reporting import (
+    bunch_tables,
+    contact_tables,
+    drift_tables,
+    grip_tables,
+    optics_tables,
+    results_tables,
+    speed_tables,
+)
 from vt_gym.specs.labels import fitted_and_predicted_markdown
 
 BLOCK = re.compile(r"(<!-- generated: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- end generated -->)", re.DOTALL)
@@ -37,6 +45,7 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "robustness-summary": results_tables.robustness_summary,
     "bunch-stability": results_tables.bunch_stability,
     "bunch-time-step": results_tables.bunch_time_step,
+    "bunch-ringed-berries": bunch_tables.bunch_ringed_berries,
     "detection": results_tables.detection,
     "detection-sweep": results_tables.detection_sweep,
     "detection-ratios": results_tables.detection_ratios,
@@ -52,6 +61,7 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "speed-stick-band": speed_tables.speed_stick_band,
     "speed-bunch-time-step": speed_tables.speed_bunch_time_step,
     "speed-grip-pole-rings": speed_tables.speed_grip_pole_rings,
+    "speed-bunch-grip-pole-rings": speed_tables.speed_bunch_grip_pole_rings,
     "speed-fem-profile": speed_tables.speed_fem_profile,
     "held-drift": drift_tables.held_drift,
     "contact": contact_tables.contact,

@@ -27,3 +27,9 @@ def number(text: str | None) -> float | None:
 def short_task(env_id: str) -> str:
     """``vt_gym/LiftGlass-v0`` -> ``LiftGlass``."""
     return env_id.split("/")[-1].removesuffix("-v0")
+
+
+def reference_steps_per_s(runs: list[dict]) -> float:
+    """panda-gym's steps per second over several reference runs (those bracketing a task, or all of a bench run):
+    total steps over total env time, so a load that changed during the task weighs in on both sides."""
+    return sum(r["steps"] for r in runs) / sum(r["step_s"] + r["reset_s"] for r in runs)

@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from vt_gym.reporting.data import read_json, short_task
+from vt_gym.reporting.data import read_json, reference_steps_per_s, short_task
 
 BENCHMARKS = "benchmarks"
 
@@ -53,7 +53,7 @@ def speed_env(root: Path) -> str:
     lines += ["", f"{w['simulated_s_per_run']:g} simulated s per row, {w['repeat']} run(s). {provenance(record)}"]
     if reference:
         rates = ", ".join(f"{run['control_steps_per_s']:.0f}" for run in reference)
-        overall = sum(r["steps"] for r in reference) / sum(r["step_s"] + r["reset_s"] for r in reference)
+        overall = reference_steps_per_s(reference)
         lines.append(f"panda-gym's PandaPickAndPlace-v3 under random actions (resets counted, no images), in the "
                      f"same run before, between and after the tasks: {rates} steps/s ({overall:.0f} over all); "
                      "x panda-gym = the row's env steps/s over the reference's in the runs just before and after "
@@ -110,8 +110,9 @@ def _versus_table(record: dict[str, Any], base_name: str, other_name: str) -> st
         lines.append(f"| {short_task(r['env_id'])} | {r['policy']} | {_f(r['ms_per_step'], 2)} "
                      f"| {_f(g['ms_per_step'], 2)} | {g['ms_per_step'] / r['ms_per_step']:.2f} |")
     versus = " ".join(f"{k}={v}" for k, v in w["versus_kwargs"].items())
-    lines += ["", f"Both DIGITs on, {w['simulated_s_per_run']:g} simulated s per run, the median of {w['repeat']} runs "
-              f"of each configuration, taken in turn ({other_name} = {versus}). {provenance(record)}"]
+    runs = "one run" if w["repeat"] == 1 else f"the median of {w['repeat']} runs"
+    lines += ["", f"Both DIGITs on, {w['simulated_s_per_run']:g} simulated s per run, {runs} of each configuration, "
+              f"taken in turn ({other_name} = {versus}). {provenance(record)}"]
     return "\n".join(lines)
 
 
@@ -130,6 +131,12 @@ def speed_grip_pole_rings(root: Path) -> str:
     """The detach tasks timed on the coarse meshes at 1/720 s (the defaults when it ran) and ringed around the grip
     poles at 1/1440 s (the defaults since), run by run in turn."""
     return _versus_table(_record(root, "grip_pole_rings"), "coarse, 1/720 s", "ringed, 1/1440 s")
+
+
+def speed_bunch_grip_pole_rings(root: Path) -> str:
+    """The bunch timed with its coarse berries (the default) and ringed around their grip poles (opt-in), run by run
+    in turn."""
+    return _versus_table(_record(root, "bunch_grip_pole_rings"), "coarse", "ringed")
 
 
 def speed_bunch_time_step(root: Path) -> str:

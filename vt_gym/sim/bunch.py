@@ -61,7 +61,7 @@ NEIGHBOUR_UPDATE_STEPS = 6
 # validated by vt_gym.sim.fruits.SoftFruitParams.
 _FEM_KEYS = (
     "young_modulus_pa", "poisson_ratio", "damping_s", "friction", "collision_margin_m", "detach_force_n",
-    "stem_stiffness_n_m", "burst_strain", "stick_band_m_s",
+    "stem_stiffness_n_m", "burst_strain", "stick_band_m_s", "grip_pole_rings", "grip_ring_drop_m",
 )
 
 
@@ -106,6 +106,9 @@ class BunchBerry(SoftFruit):
     Its pedicel collides with the hand (the bunch keeps it clear of the berries)."""
 
     pedicel_collides = True
+    # With grip_pole_rings the berry is ringed around its vertical (world z) poles: the bunch's grasps close within
+    # about 12 degrees of vertical (seeds 0-3 of the shipped sampler), across a berry whose pedicel is horizontal.
+    grip_ring_axis = 2
 
     def _add_branch(self, client: BulletClient, stem_point_m: np.ndarray) -> None:
         self.branch_id = -1  # the bunch's rachis is drawn once for all berries
@@ -144,7 +147,9 @@ class GrapeBunch:
     soft contact margins (0: touching). placement_noise_m: uniform offset of each centre along f and z.
     pedicel_length_m, pedicel_radius_m, lateral_radius_m, rachis_radius_m, rachis_length_m: marker sizes.
     young_modulus_pa, poisson_ratio, damping_s, friction, collision_margin_m, detach_force_n, stem_stiffness_n_m,
-    burst_strain, stick_band_m_s: FEM berry parameters (None: the variety's, see vt_gym.sim.fruits.VARIETIES). Berry
+    burst_strain, stick_band_m_s: FEM berry parameters (None: the variety's, see vt_gym.sim.fruits.VARIETIES);
+    grip_pole_rings, grip_ring_drop_m: the soft berries' meshes ringed around their vertical poles, where the
+    sampled grasps close (BunchBerry.grip_ring_axis; SoftFruit's meaning otherwise; default unringed). Berry
     masses follow from the drawn size at FRUIT_DENSITY_KG_M3. success_distance_m, drop_distance_m: as for SoftFruit, per
     target.
     """
@@ -163,8 +168,12 @@ class GrapeBunch:
         preset = VARIETIES[self.variety]
         self.collision_margin_m = float(self.fem_params.get("collision_margin_m", 0.001))
         self.burst_strain = float(self.fem_params.get("burst_strain", preset.burst_strain))
-        # Validates every FEM parameter now (SoftFruit names the bad key), not at the first reset.
-        self._make_berry(BerrySlot(self.position_m, (0.01, 0.01, 0.01), -front, 0.005, True))
+        # Validates every FEM parameter now (SoftFruit names the bad key), not at the first reset; ringed meshes at the
+        # smallest and the largest berry the layout can draw.
+        spread = self.berry_radius_spread_m if self.fem_params.get("grip_pole_rings") else 0.0
+        for r in sorted({self.berry_radius_m - spread, self.berry_radius_m + spread}):
+            semi = tuple(round(float(v), 9) for v in np.where(np.abs(front) > 0.5, r * self.berry_elongation, r))
+            self._make_berry(BerrySlot(self.position_m, semi, -front, 0.005, True))
         self.berries: list[BunchBerry] = []
         self.slots: list[BerrySlot] = []
         self.back_ids: list[int] = []

@@ -133,7 +133,8 @@ class SoftFruit:
     mesh node on a closing axis along x or y). The faceted mesh pinched at a node is in an unstable pose: the two stem
     anchors make a hinge along the stem, and as the hand pulls, the fruit snaps about it until an edge faces each pad
     (docs/notes/fruit-model.md); a turn by half the equator's node spacing starts it in that pose.
-    grip_pole_rings: the mesh refined around its two nodes on the y axis (the detach tasks' closing axis), so each
+    grip_pole_rings: the mesh refined around its two nodes on the y axis (the detach tasks' closing axis; a
+    subclass's ``grip_ring_axis`` may name another), so each
     pad presses a pole and a ring of 8 nodes around it (vt_gym.sim.tetmesh.grip_mesh; needs mesh_turn_deg 0); off
     by default here, on in the detach tasks' specs. Measured against the coarse mesh in docs/notes/fruit-model.md
     ("a ring around the grip poles"): 8-9 contact points per pad instead of 1-4; at 1/720 s a few grip-and-release
@@ -145,6 +146,9 @@ class SoftFruit:
     """
 
     pedicel_collides = False  # the single fruits' pedicels are visual only (nothing reaches them)
+    # The mesh axis (0 x, 1 y, 2 z, before mesh_turn_deg) whose two pole nodes grip_pole_rings rings: the detach
+    # tasks close along y.
+    grip_ring_axis = 1
 
     # The keyword parameters (the env offers them as gym.make overrides; vt_gym.specs.task_spec reads this).
     PARAMETER_NAMES: tuple[str, ...] = tuple(f.name for f in fields(SoftFruitParams))
@@ -298,8 +302,8 @@ class SoftFruit:
 
     def _mesh_for_spawn(self) -> tuple[Path, TetMesh]:
         """The VTK file to load and its mesh: the mesh file at the fruit's size, ringed if ``grip_pole_rings``."""
-        return mesh_for(self.mesh_file, tuple(float(v) for v in self.semi_axes_m), 1 if self.grip_pole_rings else None,
-                        float(self.grip_ring_drop_m))
+        return mesh_for(self.mesh_file, tuple(float(v) for v in self.semi_axes_m),
+                        self.grip_ring_axis if self.grip_pole_rings else None, float(self.grip_ring_drop_m))
 
     def _mesh_turn_xyzw(self) -> list[float]:
         """The spawn orientation: ``mesh_turn_deg`` about the stem axis, as a quaternion (x, y, z, w)."""
