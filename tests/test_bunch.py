@@ -103,7 +103,7 @@ def test_ringed_berries_are_ringed_around_their_vertical_poles_and_rest_stably()
             nodes = berry.nodes_m()
             assert len(nodes) == 27 + 2 * 9
             height = np.abs(nodes[:, 2] - slot.centre_m[2])
-            # the two poles on z, then the 2 x 8 ring nodes GRIP_RING_DROP_M below them (settled under gravity)
+            # the two poles on z, then the 2 x 8 ring nodes GRIP_RING_DROP_M below them (as spawned)
             np.testing.assert_allclose(np.sort(height)[-18:-2], slot.semi_axes_m[2] - 0.0005, atol=1e-4)
         for _ in range(360):
             client.stepSimulation()

@@ -107,7 +107,7 @@ class BunchBerry(SoftFruit):
 
     pedicel_collides = True
     # With grip_pole_rings the berry is ringed around its vertical (world z) poles: the bunch's grasps close within
-    # about 12 degrees of vertical (seeds 0-3 of the shipped sampler), across a berry whose pedicel is horizontal.
+    # 13 degrees of vertical (seeds 0-3 of the shipped sampler), across a berry whose pedicel is horizontal.
     grip_ring_axis = 2
 
     def _add_branch(self, client: BulletClient, stem_point_m: np.ndarray) -> None:
