@@ -172,7 +172,7 @@ class GrapeBunch:
         # smallest and the largest berry the layout can draw.
         spread = self.berry_radius_spread_m if self.fem_params.get("grip_pole_rings") else 0.0
         for r in sorted({self.berry_radius_m - spread, self.berry_radius_m + spread}):
-            semi = tuple(round(float(v), 9) for v in np.where(np.abs(front) > 0.5, r * self.berry_elongation, r))
+            semi = tuple(round(float(v), 9) for v in self._berry_semi_axes_m(r))  # rounded: the error quotes them
             self._make_berry(BerrySlot(self.position_m, semi, -front, 0.005, True))
         self.berries: list[BunchBerry] = []
         self.slots: list[BerrySlot] = []
@@ -184,6 +184,10 @@ class GrapeBunch:
         self._physics_steps = 0
 
     # ------------------------------------------------------------------------------------------------- layout
+    def _berry_semi_axes_m(self, radius_m: float) -> np.ndarray:
+        """A berry's semi-axes per world axis (m): ``berry_elongation`` times its radius along the pedicel (f)."""
+        return np.where(np.abs(self.front_direction) > 0.5, radius_m * self.berry_elongation, radius_m)
+
     def layout(self, rng: np.random.Generator) -> list[BerrySlot]:
         """The berries' slots for one episode: front row (soft) first, then back row (rigid)."""
         f, u, z = self.front_direction, self.row_direction, np.array([0.0, 0.0, 1.0])
@@ -203,7 +207,7 @@ class GrapeBunch:
                 stem_semi = r * self.berry_elongation
                 reach = self.lateral_radius_m + self.pedicel_length_m + stem_semi
                 centre = self.position_m + u * along[k] + f * (side * reach + noise[k, 0]) + z * noise[k, 1]
-                semi = np.where(np.abs(f) > 0.5, stem_semi, r)
+                semi = self._berry_semi_axes_m(r)
                 pedicel = reach - stem_semi + side * noise[k, 0] - self.lateral_radius_m
                 slots.append(BerrySlot(centre, tuple(float(v) for v in semi), -side * f, max(pedicel, 0.001), soft))
         return slots
