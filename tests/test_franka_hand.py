@@ -71,6 +71,27 @@ def test_grasp_holds_its_force_whatever_the_width_and_a_narrower_command_raises_
     assert drive.command_m < 0.0
 
 
+def test_a_grasp_from_the_width_asks_for_the_moves_spring_force_where_the_fingers_are():
+    """``force_from="width"``: a narrower command asks for k/2 (width - command), never less than the force held."""
+    drive = _grasp_drive(force_from="width")
+    _block(drive, 0.008, 0.007)
+    assert drive.grasp_force_n == pytest.approx(K_N_M * 0.001 / 2)  # 2 N, as under "command"
+    drive.finger_force_n(0.0075, 0.0)  # the object gives 0.5 mm under the held force
+    drive.change(-0.001)  # the spring at 7.5 mm to a 6 mm command: 3 N (the command rule asks for 4 N)
+    assert drive.grasp_force_n == pytest.approx(K_N_M * 0.0015 / 2)
+    drive.finger_force_n(0.006, 0.0)  # it gives 1.5 mm more: the spring would ask for less than the grasp holds
+    drive.change(-0.001)
+    assert drive.grasp_force_n == pytest.approx(K_N_M * 0.0015 / 2)
+    drive.change(-0.001)  # the object stays at 6 mm: the spring to a 4 mm command, 4 N
+    assert drive.grasp_force_n == pytest.approx(K_N_M * 0.002 / 2)
+    drive.change(-0.001)  # ... and from there the full 2 N per mm of a rigid object
+    assert drive.grasp_force_n == pytest.approx(K_N_M * 0.003 / 2)
+    drive.change(-1.0)  # nothing clamps the command at 0 under this rule either
+    assert drive.grasp_force_n == MAX_FORCE_N and drive.command_m < 0.0
+    drive.change(0.001)  # opening asks for less force, as under "command"
+    assert drive.grasp_force_n == pytest.approx(MAX_FORCE_N - K_N_M * 0.0005)
+
+
 def test_grasp_reports_its_epsilon_band_and_releases_on_opening():
     drive = _grasp_drive(epsilon_inner_m=0.002, epsilon_outer_m=0.001)
     _block(drive, 0.008, 0.007)
@@ -147,6 +168,19 @@ def test_a_converged_grasp_holds_the_rough_plug_at_the_hands_70_n(squeezed_to_th
     assert 0.0 < converged["width_m"] < 0.0072  # the 7.2 mm plug, pressed into both 3 mm pads
     left_mm, right_mm = (1e3 * d for d in converged["pad_overlap_m"])
     assert 0.0 < left_mm < 3.5 and 0.0 < right_mm < 3.5 and max(left_mm, right_mm) / min(left_mm, right_mm) < 1.2
+
+
+@pytest.mark.episode
+def test_a_grasp_from_the_width_also_reaches_the_hands_70_n_on_the_rough_plug():
+    """``grasp_force_from="width"`` adds less per millimetre as the pads give, but nothing clamps it at 0 either."""
+    from vt_gym.bench.grip_force import measure_grip
+
+    grip = measure_grip("vt_gym/UnplugRoughConnector-v0", 0,
+                        {"gripper_command": "grasp", "grasp_force_from": "width", "solver_iterations": 200})
+    assert grip["held"] and not grip["damaged"] and grip["grasp_force_n"] == 70.0
+    assert min(grip["grip_n"]) > 0.95 * 70.0
+    # the command went further below 0 than the command rule's floor from the blocked width: the pads gave
+    assert grip["width_command_m"] < -2 * 70.0 / 4000.0 + 0.0072
 
 
 @pytest.mark.episode

@@ -17,6 +17,8 @@ RUNS = (
     ("ringed berries, move", f"{BUNCH_RINGED}/move/summary.csv", f"{BUNCH_RINGED}/move/subtasks.csv"),
     ("coarse berries, grasp", TABLE1_FRANKA_GRASP, None),
     ("ringed berries, grasp", f"{BUNCH_RINGED}/grasp/summary.csv", f"{BUNCH_RINGED}/grasp/subtasks.csv"),
+    ("ringed berries, grasp from the width", f"{BUNCH_RINGED}/grasp_width/summary.csv",
+     f"{BUNCH_RINGED}/grasp_width/subtasks.csv"),
 )
 
 
@@ -48,6 +50,7 @@ def bunch_ringed_berries(root: Path) -> str:
                  f"| {paper.mean['compression_pct']:.1f} | {paper.mean['slips']:.1f} | - | - |")
     lines += ["", "Seeds 0-2; per berry as Table I's bunch row (duration, compression and slips of the berries whose "
               "subtask ran); grip force = the mean over episodes of the peak squeeze force; ringed = "
-              "`grip_pole_rings=true`, grasp = `gripper_command=grasp solver_iterations=200`. A berry bursts at a "
+              "`grip_pole_rings=true`, grasp = `gripper_command=grasp solver_iterations=200`, from the width = "
+              "`grasp_force_from=width` added. A berry bursts at a "
               "compression strain of 0.30."]
     return "\n".join(lines)

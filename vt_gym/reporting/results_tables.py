@@ -35,6 +35,13 @@ TABLE1_FRANKA_GRASP = f"{FRANKA_GRASP}/summary.csv"
 TABLE1_GRIP_POLE_RINGS = "baselines/variants/grip_pole_rings/summary.csv"
 # the Franka Hand's grasp on the detach tasks' shipped (ringed) fruits
 TABLE1_FRANKA_GRASP_RINGED = "baselines/variants/franka_grasp_ringed_fruits/summary.csv"
+# the grasp with each narrower command's force from the measured width (grasp_force_from="width"), every Table I
+# object on today's defaults otherwise (the bunch's ringed berries are in vt_gym.reporting.bunch_tables)
+FRANKA_GRASP_WIDTH = "baselines/variants/franka_grasp_width"
+# the shipped move with the converged contact solve (solver_iterations=200): the rigid objects
+MOVE_CONVERGED = "baselines/variants/move_converged_solve"
+TABLE1_MOVE_CONVERGED = f"{MOVE_CONVERGED}/summary.csv"
+TABLE1_FRANKA_GRASP_WIDTH = f"{FRANKA_GRASP_WIDTH}/summary.csv"
 
 
 def _fixed(value: float, digits: int = 1) -> str:
@@ -95,14 +102,15 @@ def _table1_beside(root: Path, other_path: str, labels: tuple[str, str, str], ru
                    base_path: str = TABLE1_SIM) -> str:
     """Table I of another run beside a base run (the shipped one unless ``base_path``) and the paper: the means per
     task, then each run's three fidelity figures. ``labels``: the columns' short names (other, base, paper);
-    ``runs``: the runs' names, or None for a run of only some tasks (its rows, no fidelity figures)."""
+    ``runs``: the runs' names for the fidelity figures (over the objects both ran), or None for none. Only the tasks
+    both runs ran have rows."""
     paper = load_table1(root / TABLE1_PAPER)
     other_rows = {r["env_id"]: r for r in read_csv(root / other_path)}
     names = {"duration_s": "duration [s]", "compression_pct": "% compression", "slips": "# slips"}
     header = " | ".join(f"{n} {' / '.join(labels)}" for n in names.values())
     lines = [f"| task | success {' / '.join(labels[:2])} | {header} |", "|---|---|" + "---|" * len(names)]
     for e in read_csv(root / base_path):
-        if runs is None and e["env_id"] not in other_rows:
+        if e["env_id"] not in other_rows:
             continue
         s, ref = other_rows[e["env_id"]], paper[e["env_id"]]
         success = " / ".join(f"{round(float(r['subtask_success_rate']) * int(r['subtasks']))}/{r['subtasks']}"
@@ -137,6 +145,28 @@ def table1_franka_grasp(root: Path) -> str:
 def table1_franka_grasp_ringed(root: Path) -> str:
     """The Franka Hand's grasp (opt-in) on the detach tasks' shipped ringed fruits beside the shipped run."""
     return _table1_beside(root, TABLE1_FRANKA_GRASP_RINGED, ("grasp", "move", "paper"), None)
+
+
+def table1_franka_grasp_width(root: Path) -> str:
+    """The grasp with its force from the measured width (opt-in) on the seven objects beside the shipped run."""
+    return _table1_beside(root, TABLE1_FRANKA_GRASP_WIDTH, ("width", "move", "paper"),
+                          ("grasp from the width, 200 solver iterations (opt-in)", "move (shipped)"))
+
+
+def table1_move_converged_solve(root: Path) -> str:
+    """The shipped move with the converged contact solve on the rigid objects beside the shipped run: what of the
+    grasp's rigid rows the solve changes, not the command."""
+    return _table1_beside(root, TABLE1_MOVE_CONVERGED, ("200 it.", "30 it.", "paper"), None)
+
+
+def robustness_franka_grasp_width(root: Path) -> str:
+    """The rigid sweep under the grasp with its force from the measured width (opt-in)."""
+    return _robustness_table(_robustness_rows(root, ("rigid", "connectors"), FRANKA_GRASP_WIDTH))
+
+
+def robustness_move_converged_solve(root: Path) -> str:
+    """The rigid sweep under the shipped move with the converged contact solve."""
+    return _robustness_table(_robustness_rows(root, ("rigid", "connectors"), MOVE_CONVERGED))
 
 
 def table1_fruit_meshes(root: Path) -> str:

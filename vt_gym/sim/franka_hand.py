@@ -14,19 +14,26 @@ franka_ros's ``gripper_action`` server reaches them from one width goal (a wider
 ``grasp``). ``GraspDrive`` does the same: closing is a ``move`` until the fingers are blocked (they push on something
 and have stalled), then a ``grasp`` whose width is where they were blocked and whose force grows with the command
 below it, by the drive's stiffness (a command 1 mm narrower asks for ``stiffness_n_m`` x 0.5 mm more force per
-finger). Nothing clamps it at a width command of 0: it asks for more force until the force limit, and the command's
-floor is where it reaches it. An opening command asks for less force, and where that reaches 0 it is a move again:
-the grasp is released. docs/robot.md ("Gripper") says why the paper's "close by 0.001 m" maps onto this grasp.
+finger: ``force_from="command"``). With ``force_from="width"`` a narrower command asks instead for the force the
+``move``'s spring would press with at the width the fingers have reached, never less than the grasp holds: a grasp
+streamed from the measured width, so that an object that gives under the held force gets less added force per
+command than a rigid one, as it does under ``move``. Nothing clamps it at a width command of 0: it asks for more
+force until the force limit, and the command's floor is where it reaches it. An opening command asks for less force,
+and where that reaches 0 it is a move again: the grasp is released. docs/robot.md ("Gripper") says why the paper's
+"close by 0.001 m" maps onto this grasp.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["GRASP_CONTACT_FORCE_N", "GRASP_EPSILON_M", "GRASP_STALL_SPEED_M_S", "GRASP_STALL_TIME_S",
-           "GRIPPER_COMMANDS", "GraspDrive", "MoveDrive", "grasp_force_span_m"]
+__all__ = ["GRASP_CONTACT_FORCE_N", "GRASP_EPSILON_M", "GRASP_FORCE_SOURCES", "GRASP_STALL_SPEED_M_S",
+           "GRASP_STALL_TIME_S", "GRIPPER_COMMANDS", "GraspDrive", "MoveDrive", "grasp_force_span_m"]
 
 GRIPPER_COMMANDS = ("move", "grasp")
+# What a narrower command asks a blocked grasp for (GraspDrive.force_from): "command", the drive's stiffness times the
+# command's change; "width", the move's spring force at the measured width and the new command.
+GRASP_FORCE_SOURCES = ("command", "width")
 # libfranka's default grasp tolerance, epsilon_inner = epsilon_outer = 0.005 m (franka::Gripper::grasp).
 GRASP_EPSILON_M = 0.005
 # The fingers count as blocked once the drive pushes on something with this force per finger beyond what its own
@@ -93,6 +100,7 @@ class GraspDrive(MoveDrive):
     time_step_s: float = 1.0 / 480.0  # the physics step the drive is applied at (the stall time counts in it)
     epsilon_inner_m: float = GRASP_EPSILON_M
     epsilon_outer_m: float = GRASP_EPSILON_M
+    force_from: str = "command"  # one of GRASP_FORCE_SOURCES (the module docstring)
     stalled_s: float = 0.0
     # The grasp, once the fingers are blocked (None while moving): its width (where they were blocked; the epsilon
     # band's centre) and the command at which its force would be 0 (the force grows below it by the stiffness).
@@ -127,7 +135,15 @@ class GraspDrive(MoveDrive):
 
     def change(self, delta_m: float) -> None:
         """Closing asks a grasp for more force; opening asks for less, and past zero force it is a move again."""
+        before_m = self.command_m
         super().change(delta_m)
+        closed_m = self.command_m - before_m
+        if self.grasp_width_m is not None and closed_m < 0.0 and self.force_from == "width":
+            # The spring's force at the measured width, k/2 (width - command), with the zero-force command at that
+            # width: at most what "command" asks (the zero stays), at least the force held (the zero moves with
+            # the command).
+            self.zero_force_command_m = max(min(self.last_width_m, self.zero_force_command_m),
+                                            self.zero_force_command_m + closed_m)
         if self.grasp_width_m is not None and self.command_m >= self.zero_force_command_m:
             self.grasp_width_m, self.stalled_s = None, 0.0
 

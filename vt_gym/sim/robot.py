@@ -28,7 +28,14 @@ import pybullet
 from vt_gym.sim.arm import ARM_JOINTS, REST_POSE, KinematicArm
 from vt_gym.sim.client import BulletClient, bound
 from vt_gym.sim.contact_truth import NO_PATCH, GelPatch
-from vt_gym.sim.franka_hand import GRASP_EPSILON_M, GRIPPER_COMMANDS, GraspDrive, MoveDrive, grasp_force_span_m
+from vt_gym.sim.franka_hand import (
+    GRASP_EPSILON_M,
+    GRASP_FORCE_SOURCES,
+    GRIPPER_COMMANDS,
+    GraspDrive,
+    MoveDrive,
+    grasp_force_span_m,
+)
 from vt_gym.sim.gel_law import ELASTIC_LAYER, GEL_MODELS
 from vt_gym.sim.gravity import LinkForces, weighted_links
 from vt_gym.sim.impedance import CartesianImpedance
@@ -97,6 +104,11 @@ class RobotParams(Params):
         the grip stops growing once the command reaches 0. "grasp": a move until the fingers are blocked, then
         libfranka's grasp: a held force that each narrower command raises by ``finger_drive_stiffness_n_m`` / 2 per
         metre, up to ``max_finger_force_n``, whatever the width.
+    grasp_force_from: what a narrower command asks a blocked grasp for. "command" (the default): the drive's
+        stiffness / 2 times the command's change, 2 N per finger per mm whatever the object gives. "width": the
+        move's spring force at the width the fingers have reached, ``finger_drive_stiffness_n_m`` / 2 x (width -
+        command), never less than the force held (a grasp streamed from the measured width; docs/robot.md). Only
+        read under ``gripper_command="grasp"``.
     grasp_epsilon_inner_m, grasp_epsilon_outer_m: the grasp's tolerance band around the width where the fingers
         were blocked (libfranka's defaults, 5 mm each); outside it ``info["gripper_grasping"]`` is False, as
         libfranka reports a failed grasp, and the hand keeps its force.
@@ -118,6 +130,7 @@ class RobotParams(Params):
     rotational_stiffness_nm_rad: float = number(300.0, 0.0, 1e3, low_open=True)
     gel_model: str = choice(ELASTIC_LAYER, GEL_MODELS)
     gripper_command: str = choice("move", GRIPPER_COMMANDS)
+    grasp_force_from: str = choice("command", GRASP_FORCE_SOURCES)
     grasp_epsilon_inner_m: float = number(GRASP_EPSILON_M, 0.0, 0.08)
     grasp_epsilon_outer_m: float = number(GRASP_EPSILON_M, 0.0, 0.08)
 
@@ -215,7 +228,7 @@ class PandaDigit:
         self.gripper: MoveDrive = (
             GraspDrive(params.finger_drive_stiffness_n_m, drive_damping, params.max_finger_force_n, MAX_WIDTH_M,
                        time_step_s=time_step_s, epsilon_inner_m=params.grasp_epsilon_inner_m,
-                       epsilon_outer_m=params.grasp_epsilon_outer_m)
+                       epsilon_outer_m=params.grasp_epsilon_outer_m, force_from=params.grasp_force_from)
             if params.gripper_command == "grasp"
             else MoveDrive(params.finger_drive_stiffness_n_m, drive_damping, params.max_finger_force_n, MAX_WIDTH_M)
         )
