@@ -503,6 +503,20 @@ def test_touch_stops_the_gripper_motor_where_it_is() -> None:
     assert world.width > world.target  # the lagging fingers are still pressed towards the target
 
 
+def test_a_touch_stop_latency_keeps_the_fingers_closing_after_the_touch() -> None:
+    """``touch_stop_latency_s``: the stop acts that long after both touches; the touch width is the touch's."""
+    instant, late = FakeWorld(), FakeWorld()
+    rec_instant = Recorder(make_controller(), instant)
+    rec_instant.run_until(in_state(S.REFERENCE_HOLD))
+    rec_late = Recorder(make_controller(touch_stop_latency_s=5 * DT), late)
+    rec_late.run_until(in_state(S.REFERENCE_HOLD))
+    assert rec_late.ctrl.touch_width_m == rec_instant.ctrl.touch_width_m
+    assert rec_late.ctrl.touch_time_s == rec_instant.ctrl.touch_time_s
+    closing = rec_late.ctrl._close_action * MAX_WIDTH  # m per frame (negative)
+    assert late.width == pytest.approx(instant.width + 5 * closing)  # five more frames of closing
+    assert rec_late.actions_in(S.CLOSE)[-1][3] == 0.0  # and then the stop
+
+
 def test_holding_reference_waits_for_the_fingers_to_settle() -> None:
     world = LaggingWorld(lag=0.8)
     rec = Recorder(make_controller(settle_frames=3, settle_tolerance_m=1e-7), world)

@@ -9,7 +9,8 @@ States (:class:`ControllerState`), one tactile frame per control step:
    ``tau_d = k_s * tau_d_ini`` with ``k_s = 1``.
 2. CLOSE - close at ``closing_speed_m_s`` with touch detection. A sensor that has detected
    touch stays touched; keep closing until BOTH have. The width at touch is the observed
-   ``gripper_width`` at that frame.
+   ``gripper_width`` at that frame. The stop takes ``touch_stop_latency_s`` to act (the fingers
+   keep closing that long; 0 by default, an instant stop).
 3. REFERENCE_HOLD - hold still; N frames give the holding reference; the detectors restart
    (previous binary image cleared) with the current ``tau_d``.
 4. MANIPULATE - move along the task's direction at its speed, slip detection on both sensors.
@@ -157,6 +158,7 @@ class ControllerParams(Params):
     settle_tolerance_m: float = number(REQUIRED, 0.0, 0.01, low_open=True)
     tighten_speed_m_s: float = number(REQUIRED, 1e-6, 1.7)  # at least 1 um/s, as the per-step limits
     gripper_command_latency_s: float = number(REQUIRED, 0.0, 10.0)  # 0: the move starts at once
+    touch_stop_latency_s: float = number(REQUIRED, 0.0, 10.0)  # 0: the fingers stop at the touch's frame
 
 
 def _scale_to_limit(action: np.ndarray) -> np.ndarray:
@@ -196,6 +198,7 @@ class PaperController:
         settle_tolerance_m: float = _DEFAULTS["settle_tolerance_m"],
         tighten_speed_m_s: float = _DEFAULTS["tighten_speed_m_s"],
         gripper_command_latency_s: float = _DEFAULTS["gripper_command_latency_s"],
+        touch_stop_latency_s: float = _DEFAULTS["touch_stop_latency_s"],
         sensor_keys: Sequence[str] = SENSOR_KEYS,
     ) -> None:
         self.params = ControllerParams(
@@ -205,7 +208,7 @@ class PaperController:
             closing_speed_m_s=closing_speed_m_s, tighten_step_m=tighten_step_m, threshold_gain=threshold_gain,
             tau_d_max=tau_d_max, reverse_tolerance_m=reverse_tolerance_m, settle_frames=settle_frames,
             settle_tolerance_m=settle_tolerance_m, tighten_speed_m_s=tighten_speed_m_s,
-            gripper_command_latency_s=gripper_command_latency_s,
+            gripper_command_latency_s=gripper_command_latency_s, touch_stop_latency_s=touch_stop_latency_s,
         )
         for f in fields(self.params):
             setattr(self, f.name, getattr(self.params, f.name))
@@ -236,6 +239,8 @@ class PaperController:
         # Tightening (state 6) as the real gripper's move(): first the command latency (frames of holding still),
         # then the step at tighten_speed_m_s, which the per-step limit may slow further.
         self._latency_steps = round(self.gripper_command_latency_s / self.control_dt)
+        # After both touches the fingers keep closing this many frames, until the stop acts.
+        self._stop_steps = round(self.touch_stop_latency_s / self.control_dt)
         tighten_step_per_frame_m = min(self.tighten_speed_m_s * self.control_dt, self.max_width_step_m)
         self._tighten_steps = math.ceil(self.tighten_step_m / tighten_step_per_frame_m - 1e-9)
         self._tighten_action = (
@@ -328,6 +333,7 @@ class PaperController:
         self._settle_waited, self._still_frames, self._last_width = 0, 0, None
         self._latency_left = 0
         self._tighten_left = 0
+        self._stop_left = 0
         self._subtasks_started = 0
 
     def restart(self, motion_direction: Sequence[float] | None = None) -> None:
@@ -530,9 +536,14 @@ class PaperController:
                 self._touched[i] = det.update(frame)
                 if self._touched[i]:
                     self.touch_steps[i] = self.step_index
-        if all(self._touched):
+        if all(self._touched) and self.touch_width_m is None:
             self.touch_width_m = float(np.asarray(obs[_WIDTH_KEY]).reshape(-1)[0])
             self.touch_time_s = self.step_index * self.control_dt
+            self._stop_left = self._stop_steps
+        if all(self._touched) and self._stop_left > 0:  # the stop has not acted yet: the fingers keep closing
+            self._stop_left -= 1
+            return self._grip(self._close_action)
+        if all(self._touched):
             self._goto(ControllerState.REFERENCE_HOLD, this_frame=False)
             # Stop: the gripper's motor stays where it is (the Franka Hand's spindle drive is not backdrivable), so
             # the fingers keep the squeeze they had at touch. Pulling the target back to the measured width would

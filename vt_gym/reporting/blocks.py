@@ -19,6 +19,7 @@ from vt_gym.reporting import (
     optics_tables,
     results_tables,
     speed_tables,
+    touch_stop_tables,
 )
 from vt_gym.specs.labels import fitted_and_predicted_markdown
 
@@ -39,6 +40,8 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "table1-franka-grasp-ringed": results_tables.table1_franka_grasp_ringed,
     "table1-franka-grasp-width": results_tables.table1_franka_grasp_width,
     "table1-move-converged-solve": results_tables.table1_move_converged_solve,
+    "table1-touch-stop-latency": touch_stop_tables.table1_touch_stop_latency,
+    "compression-from-contact": touch_stop_tables.compression_from_contact,
     "table1-grip-pole-rings": results_tables.table1_grip_pole_rings,
     "table1-fruit-meshes": results_tables.table1_fruit_meshes,
     "robustness-franka-grasp": results_tables.robustness_franka_grasp,

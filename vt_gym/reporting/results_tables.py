@@ -54,7 +54,7 @@ def _pm(mean: str | float, std: str | float) -> str:
     return f"{_fixed(float(mean))} +- {_fixed(float(std))}"
 
 
-def _experiment_label(experiment: str) -> str:
+def experiment_label(experiment: str) -> str:
     return experiment.replace("_", " ").capitalize()
 
 
@@ -67,7 +67,7 @@ def table1(root: Path) -> str:
         p = paper[s["env_id"]]
         episodes = int(s["episodes"])
         success = f"{round(float(s['success_rate']) * episodes)}/{episodes}"
-        label = _experiment_label(s["experiment"])
+        label = experiment_label(s["experiment"])
         subtasks = int(s["subtasks"])
         if subtasks != episodes:
             per = subtasks // episodes
@@ -81,7 +81,7 @@ def table1(root: Path) -> str:
 def table1_fidelity(root: Path) -> str:
     """The three fidelity figures over the seven objects, with the objects that meet each."""
     f = fidelity(root / TABLE1_SIM, root / TABLE1_PAPER)
-    names = {o.experiment: _experiment_label(o.experiment).lower() for o in f.objects}
+    names = {o.experiment: experiment_label(o.experiment).lower() for o in f.objects}
 
     def which(selected: list[str]) -> str:
         return ", ".join(names[e] for e in selected) or "none"
@@ -98,7 +98,7 @@ def table1_fidelity(root: Path) -> str:
     ])
 
 
-def _table1_beside(root: Path, other_path: str, labels: tuple[str, str, str], runs: tuple[str, str] | None,
+def table1_beside(root: Path, other_path: str, labels: tuple[str, str, str], runs: tuple[str, str] | None,
                    base_path: str = TABLE1_SIM) -> str:
     """Table I of another run beside a base run (the shipped one unless ``base_path``) and the paper: the means per
     task, then each run's three fidelity figures. ``labels``: the columns' short names (other, base, paper);
@@ -117,7 +117,7 @@ def _table1_beside(root: Path, other_path: str, labels: tuple[str, str, str], ru
                              for r in (s, e))
         cells = [f"{_fixed(float(s[f'{k}_mean']))} / {_fixed(float(e[f'{k}_mean']))} / {_fixed(ref.mean[k])}"
                  for k in names]
-        lines.append(f"| {_experiment_label(e['experiment'])} | {success} | " + " | ".join(cells) + " |")
+        lines.append(f"| {experiment_label(e['experiment'])} | {success} | " + " | ".join(cells) + " |")
     if runs is None:
         return "\n".join(lines)
     lines += ["", "| run | slips' Spearman | durations within 25 % | compressions within x1.5 |", "|---|---|---|---|"]
@@ -130,33 +130,33 @@ def _table1_beside(root: Path, other_path: str, labels: tuple[str, str, str], ru
 
 def table1_gel_models(root: Path) -> str:
     """Table I on the earlier per-point gel beside the shipped run (the elastic layer) and the paper."""
-    return _table1_beside(root, TABLE1_PER_POINT, ("per-point", "elastic", "paper"),
+    return table1_beside(root, TABLE1_PER_POINT, ("per-point", "elastic", "paper"),
                           ("per_point_spring (earlier)", "elastic_layer (shipped)"))
 
 
 def table1_franka_grasp(root: Path) -> str:
     """Table I with the Franka Hand's grasp and the converged contact solve (opt-in) beside the run it was measured
     against (the move, on the coarse fruit meshes of the time)."""
-    return _table1_beside(root, TABLE1_FRANKA_GRASP, ("grasp", "move", "paper"),
+    return table1_beside(root, TABLE1_FRANKA_GRASP, ("grasp", "move", "paper"),
                           ("grasp, 200 solver iterations (opt-in)",
                            "move, 30 solver iterations (shipped gripper; coarse fruits)"), TABLE1_COARSE_FRUITS)
 
 
 def table1_franka_grasp_ringed(root: Path) -> str:
     """The Franka Hand's grasp (opt-in) on the detach tasks' shipped ringed fruits beside the shipped run."""
-    return _table1_beside(root, TABLE1_FRANKA_GRASP_RINGED, ("grasp", "move", "paper"), None)
+    return table1_beside(root, TABLE1_FRANKA_GRASP_RINGED, ("grasp", "move", "paper"), None)
 
 
 def table1_franka_grasp_width(root: Path) -> str:
     """The grasp with its force from the measured width (opt-in) on the seven objects beside the shipped run."""
-    return _table1_beside(root, TABLE1_FRANKA_GRASP_WIDTH, ("width", "move", "paper"),
+    return table1_beside(root, TABLE1_FRANKA_GRASP_WIDTH, ("width", "move", "paper"),
                           ("grasp from the width, 200 solver iterations (opt-in)", "move (shipped)"))
 
 
 def table1_move_converged_solve(root: Path) -> str:
     """The shipped move with the converged contact solve on the rigid objects beside the shipped run: what of the
     grasp's rigid rows the solve changes, not the command."""
-    return _table1_beside(root, TABLE1_MOVE_CONVERGED, ("200 it.", "30 it.", "paper"), None)
+    return table1_beside(root, TABLE1_MOVE_CONVERGED, ("200 it.", "30 it.", "paper"), None)
 
 
 def robustness_franka_grasp_width(root: Path) -> str:
@@ -172,13 +172,13 @@ def robustness_move_converged_solve(root: Path) -> str:
 def table1_fruit_meshes(root: Path) -> str:
     """The shipped run (the detach tasks' meshes ringed around the grip poles, at 1/1440 s) beside the earlier one on
     the coarse meshes at 1/720 s, and the paper."""
-    return _table1_beside(root, TABLE1_COARSE_FRUITS, ("coarse at 1/720 s", "ringed at 1/1440 s", "paper"),
+    return table1_beside(root, TABLE1_COARSE_FRUITS, ("coarse at 1/720 s", "ringed at 1/1440 s", "paper"),
                           ("coarse meshes at 1/720 s (earlier)", "ringed at 1/1440 s (shipped)"))
 
 
 def table1_grip_pole_rings(root: Path) -> str:
     """The detach tasks ringed around the grip poles at the coarse meshes' 1/720 s step beside the coarse run."""
-    return _table1_beside(root, TABLE1_GRIP_POLE_RINGS, ("ringed at 1/720 s", "coarse at 1/720 s", "paper"), None,
+    return table1_beside(root, TABLE1_GRIP_POLE_RINGS, ("ringed at 1/720 s", "coarse at 1/720 s", "paper"), None,
                           TABLE1_COARSE_FRUITS)
 
 
