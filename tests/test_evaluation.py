@@ -179,6 +179,15 @@ def test_results_folder_is_not_overwritten_without_force(tmp_path):
     assert len((out / "episodes.jsonl").read_text().splitlines()) == 1
 
 
+def test_a_runs_summary_names_its_policy_parameters(tmp_path):
+    """A run with --policy-set says so in summary.md, as config.json records it."""
+    out = tmp_path / "run"
+    evaluate("baseline", ["LiftGlass"], seeds=[0], workers=0, env_kwargs={**SMALL_KWARGS, "max_episode_steps": 30},
+             policy_kwargs={"touch_stop_latency_s": 0.5}, out_dir=out, make_plots=False, progress=False)
+    assert "- policy: baseline with {'touch_stop_latency_s': 0.5}; seeds [0]" in (out / "summary.md").read_text()
+    assert json.loads((out / "config.json").read_text())["policy"]["overrides"] == {"touch_stop_latency_s": 0.5}
+
+
 @pytest.mark.episode
 def test_every_policy_form_runs_the_same_policy(tmp_path):
     """'module:attr' (a class with from_env), a picklable factory in a worker and the built-in name agree."""

@@ -167,7 +167,9 @@ def evaluate(
     wall = time.perf_counter() - t0
     simulated = sum(float(r["simulated_s"]) for r in records)
     notes = [
-        f"policy: {spec.name}; seeds {run_seeds}; env kwargs {dict(spec.env_kwargs, **env_kwargs) or '{}'}",
+        f"policy: {spec.name}"
+        + (f" with {dict(spec.overrides)}" if spec.overrides else "")
+        + f"; seeds {run_seeds}; env kwargs {dict(spec.env_kwargs, **env_kwargs) or '{}'}",
         f"wall time {wall:.1f} s for {simulated:.1f} simulated s: overall real-time factor {simulated / wall:.2f} "
         f"({_workers_text(workers, backend)} on {platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} cores)",
