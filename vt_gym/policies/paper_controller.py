@@ -536,20 +536,20 @@ class PaperController:
                 self._touched[i] = det.update(frame)
                 if self._touched[i]:
                     self.touch_steps[i] = self.step_index
-        if all(self._touched) and self.touch_width_m is None:
+        if not all(self._touched):
+            return self._grip(self._close_action)
+        if self.touch_width_m is None:  # both have touched in this frame
             self.touch_width_m = float(np.asarray(obs[_WIDTH_KEY]).reshape(-1)[0])
             self.touch_time_s = self.step_index * self.control_dt
             self._stop_left = self._stop_steps
-        if all(self._touched) and self._stop_left > 0:  # the stop has not acted yet: the fingers keep closing
+        if self._stop_left > 0:  # the stop has not acted yet: the fingers keep closing
             self._stop_left -= 1
             return self._grip(self._close_action)
-        if all(self._touched):
-            self._goto(ControllerState.REFERENCE_HOLD, this_frame=False)
-            # Stop: the gripper's motor stays where it is (the Franka Hand's spindle drive is not backdrivable), so
-            # the fingers keep the squeeze they had at touch. Pulling the target back to the measured width would
-            # throw it away: on a firm fruit, whose contact PyBullet solves against a rigid pad, nothing was left.
-            return self._grip(0.0)
-        return self._grip(self._close_action)
+        self._goto(ControllerState.REFERENCE_HOLD, this_frame=False)
+        # Stop: the gripper's motor stays where it is (the Franka Hand's spindle drive is not backdrivable), so
+        # the fingers keep the squeeze they had at touch. Pulling the target back to the measured width would
+        # throw it away: on a firm fruit, whose contact PyBullet solves against a rigid pad, nothing was left.
+        return self._grip(0.0)
 
     def _still(self, obs: Mapping[str, Any]) -> bool:
         """True once the measured width has changed by at most settle_tolerance_m over settle_frames frames.

@@ -38,10 +38,10 @@ TABLE1_FRANKA_GRASP_RINGED = "baselines/variants/franka_grasp_ringed_fruits/summ
 # the grasp with each narrower command's force from the measured width (grasp_force_from="width"), every Table I
 # object on today's defaults otherwise (the bunch's ringed berries are in vt_gym.reporting.bunch_tables)
 FRANKA_GRASP_WIDTH = "baselines/variants/franka_grasp_width"
+TABLE1_FRANKA_GRASP_WIDTH = f"{FRANKA_GRASP_WIDTH}/summary.csv"
 # the shipped move with the converged contact solve (solver_iterations=200): the rigid objects
 MOVE_CONVERGED = "baselines/variants/move_converged_solve"
 TABLE1_MOVE_CONVERGED = f"{MOVE_CONVERGED}/summary.csv"
-TABLE1_FRANKA_GRASP_WIDTH = f"{FRANKA_GRASP_WIDTH}/summary.csv"
 
 
 def _fixed(value: float, digits: int = 1) -> str:
@@ -99,7 +99,7 @@ def table1_fidelity(root: Path) -> str:
 
 
 def table1_beside(root: Path, other_path: str, labels: tuple[str, str, str], runs: tuple[str, str] | None,
-                   base_path: str = TABLE1_SIM) -> str:
+                  base_path: str = TABLE1_SIM) -> str:
     """Table I of another run beside a base run (the shipped one unless ``base_path``) and the paper: the means per
     task, then each run's three fidelity figures. ``labels``: the columns' short names (other, base, paper);
     ``runs``: the runs' names for the fidelity figures (over the objects both ran), or None for none. Only the tasks
@@ -131,15 +131,15 @@ def table1_beside(root: Path, other_path: str, labels: tuple[str, str, str], run
 def table1_gel_models(root: Path) -> str:
     """Table I on the earlier per-point gel beside the shipped run (the elastic layer) and the paper."""
     return table1_beside(root, TABLE1_PER_POINT, ("per-point", "elastic", "paper"),
-                          ("per_point_spring (earlier)", "elastic_layer (shipped)"))
+                         ("per_point_spring (earlier)", "elastic_layer (shipped)"))
 
 
 def table1_franka_grasp(root: Path) -> str:
     """Table I with the Franka Hand's grasp and the converged contact solve (opt-in) beside the run it was measured
     against (the move, on the coarse fruit meshes of the time)."""
     return table1_beside(root, TABLE1_FRANKA_GRASP, ("grasp", "move", "paper"),
-                          ("grasp, 200 solver iterations (opt-in)",
-                           "move, 30 solver iterations (shipped gripper; coarse fruits)"), TABLE1_COARSE_FRUITS)
+                         ("grasp, 200 solver iterations (opt-in)",
+                          "move, 30 solver iterations (shipped gripper; coarse fruits)"), TABLE1_COARSE_FRUITS)
 
 
 def table1_franka_grasp_ringed(root: Path) -> str:
@@ -150,7 +150,7 @@ def table1_franka_grasp_ringed(root: Path) -> str:
 def table1_franka_grasp_width(root: Path) -> str:
     """The grasp with its force from the measured width (opt-in) on the seven objects beside the shipped run."""
     return table1_beside(root, TABLE1_FRANKA_GRASP_WIDTH, ("width", "move", "paper"),
-                          ("grasp from the width, 200 solver iterations (opt-in)", "move (shipped)"))
+                         ("grasp from the width, 200 solver iterations (opt-in)", "move (shipped)"))
 
 
 def table1_move_converged_solve(root: Path) -> str:
@@ -173,13 +173,13 @@ def table1_fruit_meshes(root: Path) -> str:
     """The shipped run (the detach tasks' meshes ringed around the grip poles, at 1/1440 s) beside the earlier one on
     the coarse meshes at 1/720 s, and the paper."""
     return table1_beside(root, TABLE1_COARSE_FRUITS, ("coarse at 1/720 s", "ringed at 1/1440 s", "paper"),
-                          ("coarse meshes at 1/720 s (earlier)", "ringed at 1/1440 s (shipped)"))
+                         ("coarse meshes at 1/720 s (earlier)", "ringed at 1/1440 s (shipped)"))
 
 
 def table1_grip_pole_rings(root: Path) -> str:
     """The detach tasks ringed around the grip poles at the coarse meshes' 1/720 s step beside the coarse run."""
     return table1_beside(root, TABLE1_GRIP_POLE_RINGS, ("ringed at 1/720 s", "coarse at 1/720 s", "paper"), None,
-                          TABLE1_COARSE_FRUITS)
+                         TABLE1_COARSE_FRUITS)
 
 
 def learned_franka_grasp(root: Path) -> str:

@@ -11,7 +11,7 @@ import numpy as np
 from vt_gym.evaluation.paper import load_table1
 from vt_gym.reporting.data import read_csv
 from vt_gym.reporting.fidelity import COMPRESSION_FACTOR, within_factor
-from vt_gym.reporting.results_tables import TABLE1_PAPER, experiment_label, table1_beside
+from vt_gym.reporting.results_tables import TABLE1_PAPER, TABLE1_SIM, experiment_label, table1_beside
 
 TOUCH_STOP = "baselines/variants/touch_stop_latency"
 TABLE1_TOUCH_STOP = f"{TOUCH_STOP}/summary.csv"
@@ -41,7 +41,7 @@ def compression_from_contact(root: Path) -> str:
     paper's (from its tactile touch), with how many objects lie within x1.5."""
     paper = load_table1(root / TABLE1_PAPER)
     runs = {"1 s": (read_csv(root / TABLE1_TOUCH_STOP), _from_contact_pct(root, WIDTHS_TOUCH_STOP)),
-            "instant": (read_csv(root / "baselines/results/table1_sim.csv"), _from_contact_pct(root, WIDTHS_SHIPPED))}
+            "instant": (read_csv(root / TABLE1_SIM), _from_contact_pct(root, WIDTHS_SHIPPED))}
     lines = ["| task | from the contact: 1 s / instant | from the grip: 1 s / instant | paper (from the touch) |",
              "|---|---|---|---|"]
     within = {name: 0 for name in runs}
