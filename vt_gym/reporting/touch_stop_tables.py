@@ -40,20 +40,22 @@ def compression_from_contact(root: Path) -> str:
     """% compression of both runs from the physical contact, and from the grip (the env's metric), against the
     paper's (from its tactile touch), with how many objects lie within x1.5."""
     paper = load_table1(root / TABLE1_PAPER)
-    runs = {"1 s": (read_csv(root / TABLE1_TOUCH_STOP), _from_contact_pct(root, WIDTHS_TOUCH_STOP)),
-            "instant": (read_csv(root / TABLE1_SIM), _from_contact_pct(root, WIDTHS_SHIPPED))}
+    # per run: its Table I rows by task (compression from the grip) and its compressions from the contact
+    runs = {name: ({r["env_id"]: r for r in read_csv(root / summary)}, _from_contact_pct(root, widths))
+            for name, summary, widths in (("1 s", TABLE1_TOUCH_STOP, WIDTHS_TOUCH_STOP),
+                                          ("instant", TABLE1_SIM, WIDTHS_SHIPPED))}
     lines = ["| task | from the contact: 1 s / instant | from the grip: 1 s / instant | paper (from the touch) |",
              "|---|---|---|---|"]
-    within = {name: 0 for name in runs}
-    for row in runs["instant"][0]:
-        task = row["env_id"]
-        if task not in runs["instant"][1]:
+    within = dict.fromkeys(runs, 0)
+    shipped_rows, shipped_contact = runs["instant"]
+    for task, row in shipped_rows.items():
+        if task not in shipped_contact:
             continue
-        grip = {name: float(next(r for r in s if r["env_id"] == task)["compression_pct_mean"])
-                for name, (s, _) in runs.items()}
-        contact = {name: c[task] for name, (_, c) in runs.items()}
+        grip = {name: float(rows[task]["compression_pct_mean"]) for name, (rows, _) in runs.items()}
+        contact = {name: from_contact[task] for name, (_, from_contact) in runs.items()}
         ref = paper[task].mean["compression_pct"]
-        within = {name: n + within_factor(contact[name], ref) for name, n in within.items()}
+        for name in runs:
+            within[name] += within_factor(contact[name], ref)
         lines.append(f"| {experiment_label(row['experiment'])} | {contact['1 s']:.1f} / {contact['instant']:.1f} "
                      f"| {grip['1 s']:.1f} / {grip['instant']:.1f} | {ref:.1f} |")
     n = len(lines) - 2
